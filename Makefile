@@ -1,0 +1,42 @@
+# Thin wrappers over the `grassland` CLI. The virtual environment is built on first use.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+N          ?= 8
+SET        ?= small
+RUNS       ?= 3
+ALGORITHMS ?=
+TIME_LIMIT ?= 600
+
+.PHONY: venv test lint unit exact compare bench gap-check clean
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+lint: $(STAMP)
+	$(BIN)/ruff check grassland formulations heuristics baselines tests
+	$(BIN)/mypy grassland formulations heuristics baselines
+
+unit: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+test: lint unit
+
+exact: $(STAMP)
+	$(BIN)/grassland exact-set --set small --n $(N) --time-limit $(TIME_LIMIT) --out-dir results/exact
+
+compare: $(STAMP)
+	$(BIN)/grassland compare --set $(SET) --runs $(RUNS) $(if $(ALGORITHMS),--algorithms $(ALGORITHMS),) --out-dir results
+
+bench: $(STAMP)
+	$(BIN)/python -m grassland.bench --out-dir results/bench
+
+clean:
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""Noncooperative baselines (installed as ``grassland.baselines``)."""

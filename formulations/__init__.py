@@ -1,0 +1,1 @@
+"""Exact formulations of the GRP (installed as ``grassland.formulations``)."""

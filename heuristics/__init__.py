@@ -1,0 +1,1 @@
+"""The paper's heuristics and their parts (installed as ``grassland.heuristics``)."""
