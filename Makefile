@@ -38,5 +38,8 @@ compare: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m grassland.bench --out-dir results/bench
 
+gap-check: $(STAMP)
+	$(BIN)/python -m pytest -q tests/test_gap_gate.py
+
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

@@ -26,7 +26,16 @@ def set_files(instances_dir: Path, set_name: str, n: int | None = None) -> list[
     return files
 
 
-def compare_command(args: argparse.Namespace) -> int:
+def add_arguments(c: argparse.ArgumentParser) -> None:
+    c.add_argument("--set", default="small", choices=["paper", "small", "large"])
+    c.add_argument("--n", type=int, default=None, help="only instances with this N")
+    c.add_argument("--runs", type=int, default=1)
+    c.add_argument("--algorithms", default="greedy", help="comma-separated names")
+    c.add_argument("--instances-dir", type=Path, default=Path("instances"))
+    c.add_argument("--out-dir", type=Path, default=Path("results"))
+
+
+def command(args: argparse.Namespace) -> int:
     names = [a.strip() for a in args.algorithms.split(",") if a.strip()]
     for name in names:
         algorithms.get(name)

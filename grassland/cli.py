@@ -8,6 +8,7 @@ when it wrote a feasible plan and 1 when the solution it wrote is marked infeasi
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from collections.abc import Sequence
@@ -74,14 +75,17 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--seed", type=int)
     g.add_argument("--out-dir", type=Path, default=Path("instances"))
 
-    c = sub.add_parser("compare", help="run algorithms on an instance set and print a table")
-    c.add_argument("--set", default="small", choices=sorted(SETS))
-    c.add_argument("--n", type=int, default=None, help="only instances with this N")
-    c.add_argument("--runs", type=int, default=1)
-    c.add_argument("--algorithms", default="greedy", help="comma-separated names")
-    c.add_argument("--instances-dir", type=Path, default=Path("instances"))
-    c.add_argument("--out-dir", type=Path, default=Path("results"))
+    for name, (module, help_text) in _PLUGINS.items():
+        plugin = importlib.import_module(module)
+        plugin.add_arguments(sub.add_parser(name, help=help_text))
     return p
+
+
+# subcommands that live in their own top-layer modules: each has add_arguments(p) and command(args)
+_PLUGINS = {
+    "compare": ("grassland.campaign", "run algorithms on an instance set; tables and figures"),
+    "exact-set": ("grassland.exact_set", "proven optima for a shipped set (make exact)"),
+}
 
 
 def _solve(args: argparse.Namespace) -> int:
@@ -150,17 +154,13 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _compare(args: argparse.Namespace) -> int:
-    from .campaign import compare_command
-
-    return compare_command(args)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = _parser().parse_args(argv)
-        handler = {"solve": _solve, "verify": _verify, "generate": _generate, "compare": _compare}
-        return handler[args.command](args)
+        handler = {"solve": _solve, "verify": _verify, "generate": _generate}
+        if args.command in handler:
+            return handler[args.command](args)
+        return int(importlib.import_module(_PLUGINS[args.command][0]).command(args))
     except InputError as exc:
         print(f"grassland: error: {exc}", file=sys.stderr)
         return 2
