@@ -34,7 +34,9 @@ class AlgorithmSpec:
         try:
             return getattr(importlib.import_module(module), func)  # type: ignore[no-any-return]
         except (ImportError, AttributeError) as exc:
-            raise InputError(f"algorithm {self.name!r} is not available in this build ({exc})") from None
+            raise InputError(
+                f"algorithm {self.name!r} is not available in this build ({exc})"
+            ) from None
 
 
 REGISTRY: dict[str, AlgorithmSpec] = {}
@@ -76,35 +78,93 @@ def run(
 _H = "grassland.heuristics"
 _B = "grassland.baselines"
 for _spec in (
-    AlgorithmSpec("chapbilm", "cooperative", f"{_H}.cooperative:solve",
-                  "HA move operators scored by PBIL + MRELS (the paper's method)",
-                  {"allocation": "pbilm"}),
-    AlgorithmSpec("chapbil", "cooperative", f"{_H}.cooperative:solve",
-                  "HA move operators scored by PBIL", {"allocation": "pbil"}),
-    AlgorithmSpec("chails", "cooperative", f"{_H}.cooperative:solve",
-                  "HA move operators scored by ILS + MRELS", {"allocation": "ils"}),
-    AlgorithmSpec("ha-pbilm", "noncooperative", f"{_B}.noncooperative:solve",
-                  "HA tour on distance, then PBIL + MRELS", {"tour": "ha", "allocation": "pbilm"}),
-    AlgorithmSpec("ha-pbil", "noncooperative", f"{_B}.noncooperative:solve",
-                  "HA tour on distance, then PBIL", {"tour": "ha", "allocation": "pbil"}),
-    AlgorithmSpec("ha-ils", "noncooperative", f"{_B}.noncooperative:solve",
-                  "HA tour on distance, then ILS + MRELS", {"tour": "ha", "allocation": "ils"}),
-    AlgorithmSpec("ortools-pbilm", "noncooperative", f"{_B}.noncooperative:solve",
-                  "OR-Tools shortest tour, then PBIL + MRELS",
-                  {"tour": "ortools", "allocation": "pbilm"}),
-    AlgorithmSpec("ortools-pbil", "noncooperative", f"{_B}.noncooperative:solve",
-                  "OR-Tools shortest tour, then PBIL", {"tour": "ortools", "allocation": "pbil"}),
-    AlgorithmSpec("ortools-ils", "noncooperative", f"{_B}.noncooperative:solve",
-                  "OR-Tools shortest tour, then ILS + MRELS",
-                  {"tour": "ortools", "allocation": "ils"}),
-    AlgorithmSpec("exact", "exact", "grassland.exact:solve",
-                  "proven optimum: Pyomo MILP solved by HiGHS with outer approximation"),
-    AlgorithmSpec("greedy", "reference", "grassland.reference:greedy",
-                  "nearest-neighbour tour, then greedy allocation"),
-    AlgorithmSpec("coop-dp", "cooperative", f"{_H}.coop_dp:solve",
-                  "tour local search scored by the exact allocation"),
-    AlgorithmSpec("ortools-dp", "noncooperative", f"{_B}.noncooperative:solve",
-                  "OR-Tools shortest tour in its better direction, exact allocation",
-                  {"tour": "ortools", "allocation": "dp"}),
+    AlgorithmSpec(
+        "chapbilm",
+        "cooperative",
+        f"{_H}.cooperative:solve",
+        "HA move operators scored by PBIL + MRELS (the paper's method)",
+        {"allocation": "pbilm"},
+    ),
+    AlgorithmSpec(
+        "chapbil",
+        "cooperative",
+        f"{_H}.cooperative:solve",
+        "HA move operators scored by PBIL",
+        {"allocation": "pbil"},
+    ),
+    AlgorithmSpec(
+        "chails",
+        "cooperative",
+        f"{_H}.cooperative:solve",
+        "HA move operators scored by ILS + MRELS",
+        {"allocation": "ils"},
+    ),
+    AlgorithmSpec(
+        "ha-pbilm",
+        "noncooperative",
+        f"{_B}.noncooperative:solve",
+        "HA tour on distance, then PBIL + MRELS",
+        {"tour": "ha", "allocation": "pbilm"},
+    ),
+    AlgorithmSpec(
+        "ha-pbil",
+        "noncooperative",
+        f"{_B}.noncooperative:solve",
+        "HA tour on distance, then PBIL",
+        {"tour": "ha", "allocation": "pbil"},
+    ),
+    AlgorithmSpec(
+        "ha-ils",
+        "noncooperative",
+        f"{_B}.noncooperative:solve",
+        "HA tour on distance, then ILS + MRELS",
+        {"tour": "ha", "allocation": "ils"},
+    ),
+    AlgorithmSpec(
+        "ortools-pbilm",
+        "noncooperative",
+        f"{_B}.noncooperative:solve",
+        "OR-Tools shortest tour, then PBIL + MRELS",
+        {"tour": "ortools", "allocation": "pbilm"},
+    ),
+    AlgorithmSpec(
+        "ortools-pbil",
+        "noncooperative",
+        f"{_B}.noncooperative:solve",
+        "OR-Tools shortest tour, then PBIL",
+        {"tour": "ortools", "allocation": "pbil"},
+    ),
+    AlgorithmSpec(
+        "ortools-ils",
+        "noncooperative",
+        f"{_B}.noncooperative:solve",
+        "OR-Tools shortest tour, then ILS + MRELS",
+        {"tour": "ortools", "allocation": "ils"},
+    ),
+    AlgorithmSpec(
+        "exact",
+        "exact",
+        "grassland.exact:solve",
+        "proven optimum: Pyomo MILP solved by HiGHS with outer approximation",
+    ),
+    AlgorithmSpec(
+        "greedy",
+        "reference",
+        "grassland.reference:greedy",
+        "nearest-neighbour tour, then greedy allocation",
+    ),
+    AlgorithmSpec(
+        "coop-dp",
+        "cooperative",
+        f"{_H}.coop_dp:solve",
+        "tour local search scored by the exact allocation",
+    ),
+    AlgorithmSpec(
+        "ortools-dp",
+        "noncooperative",
+        f"{_B}.noncooperative:solve",
+        "OR-Tools shortest tour in its better direction, exact allocation",
+        {"tour": "ortools", "allocation": "dp"},
+    ),
 ):
     register(_spec)

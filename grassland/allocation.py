@@ -5,8 +5,8 @@ For a fixed tour the energy is
     E(sigma) = sum_p sigma_p u_p + k sum_t d_t (M + L_t) ** 1.5,   L_t = sum_{s >= t} q_s sigma_s,
 
 convex in sigma. :func:`greedy_allocation` starts at ``sigma = 1`` and adds the unit whose marginal
-energy is least while it fits. :func:`exact_allocation` is a dynamic programme over the tour from its
-end, keeping per unit count the Pareto front of (seed load carried in, energy of the suffix); it
+energy is least while it fits. :func:`exact_allocation` is a dynamic programme over the tour from
+its end, keeping per unit count the Pareto front of (seed load carried in, energy of the suffix); it
 proves the best ``sum sigma`` for the tour. Greedy is a heuristic: the weighted loads ``q_s`` make E
 not M-convex, so greedy optimality is measured by the tests, not assumed.
 """
@@ -24,7 +24,7 @@ from .instance import Instance
 
 @dataclass(frozen=True)
 class Allocation:
-    """``sigma`` aligned with the tour, its restored total and energy; ``None`` sigma if infeasible."""
+    """``sigma`` aligned with the tour, restored total and energy; ``sigma`` None if infeasible."""
 
     sigma: np.ndarray | None
     restored: int
@@ -70,7 +70,7 @@ def _greedy_kernel(
     while True:
         best = -1
         best_cost = np.inf
-        # marginal of one more unit at position p: u_p + k sum_{t <= p} d_t (phi(L_t + q_p) - phi(L_t))
+        # marginal of one more unit at p: u_p + k sum_{t <= p} d_t (phi(L_t + q_p) - phi(L_t))
         for p in range(n):
             if sigma[p] >= cap[p] or loads[0] + q[p] > seed_cap:
                 continue

@@ -43,7 +43,10 @@ class Evaluation:
         }
 
 
-def _structure_violations(inst: Instance, tour: Sequence[int], sigma: Sequence[int]) -> list[str]:
+Plan = Sequence[int] | Sequence[float] | np.ndarray
+
+
+def _structure_violations(inst: Instance, tour: Sequence[int], sigma: Plan) -> list[str]:
     out: list[str] = []
     if len(tour) != len(sigma):
         out.append(f"tour has {len(tour)} areas but sigma has {len(sigma)} values")
@@ -60,7 +63,7 @@ def _structure_violations(inst: Instance, tour: Sequence[int], sigma: Sequence[i
     return out
 
 
-def evaluate(inst: Instance, tour: Sequence[int], sigma: Sequence[int]) -> Evaluation:
+def evaluate(inst: Instance, tour: Plan, sigma: Plan) -> Evaluation:
     """Score one plan, the plain way (loops over legs, no vectorisation).
 
     Parameters
@@ -79,13 +82,13 @@ def evaluate(inst: Instance, tour: Sequence[int], sigma: Sequence[int]) -> Evalu
         ``1 <= sigma <= c`` is an integer, the seeds fit ``seed_capacity`` and the total energy
         is within ``E_max (1 + 1e-9)``.
     """
-    tour = [int(a) for a in tour]
-    violations = _structure_violations(inst, tour, sigma)
+    tour_list = [int(a) for a in tour]
+    violations = _structure_violations(inst, tour_list, sigma)
     if violations:  # cannot score a plan that is not a plan
         nan = float("nan")
         return Evaluation(0, nan, nan, nan, nan, (), (), False, tuple(violations))
     sig: list[int] = []
-    for a, s in zip(tour, sigma, strict=True):
+    for a, s in zip(tour_list, sigma, strict=True):
         if float(s) != int(s):
             violations.append(f"sigma of area id {inst.ids[a]} is not an integer ({s})")
         s_int = int(s)
@@ -95,12 +98,12 @@ def evaluate(inst: Instance, tour: Sequence[int], sigma: Sequence[int]) -> Evalu
             )
         sig.append(s_int)
     eta, e_ap = inst.seeding.eta, inst.seeding.photo_energy
-    seeding = sum(eta * inst.q[a] * s for a, s in zip(tour, sig, strict=True))
+    seeding = sum(eta * inst.q[a] * s for a, s in zip(tour_list, sig, strict=True))
     photo = sum(e_ap * s for s in sig)
-    on_board = sum(inst.q[a] * s for a, s in zip(tour, sig, strict=True))
+    on_board = sum(inst.q[a] * s for a, s in zip(tour_list, sig, strict=True))
     if inst.seed_capacity is not None and on_board > inst.seed_capacity * (1 + 1e-9):
         violations.append(f"seed load {on_board:.6g} exceeds seed capacity {inst.seed_capacity:g}")
-    nodes = [0] + [a + 1 for a in tour] + [0]
+    nodes = [0] + [a + 1 for a in tour_list] + [0]
     loads: list[float] = []
     legs: list[float] = []
     flight = 0.0
@@ -112,8 +115,8 @@ def evaluate(inst: Instance, tour: Sequence[int], sigma: Sequence[int]) -> Evalu
         loads.append(load)
         legs.append(d)
         flight += inst.k * d * (inst.mass + load) ** 1.5
-        if leg < len(tour):
-            load -= inst.q[tour[leg]] * sig[leg]
+        if leg < len(tour_list):
+            load -= inst.q[tour_list[leg]] * sig[leg]
     total = seeding + photo + flight
     if total > inst.energy_limit:
         violations.append(f"energy {total:.10g} exceeds battery {inst.battery_capacity:.10g}")

@@ -59,8 +59,5 @@ def generate_set(set_name: str) -> list[Instance]:
         raise InputError(f"set: expected one of {sorted(SETS)}, got {set_name!r}")
     sizes, seeds = SETS[set_name]
     return [
-        generate(side, n, seed, set_name)
-        for n in sizes
-        for side in SCENARIOS
-        for seed in seeds
+        generate(side, n, seed, set_name) for n in sizes for side in SCENARIOS for seed in seeds
     ]

@@ -132,13 +132,17 @@ class Instance:
         )
         q = np.array([(1.0 + a.degradation) ** self.seeding.gamma for a in trip], dtype=float)
         xy = np.array([self.base] + [(a.x, a.y) for a in trip], dtype=float).reshape(-1, 2)
-        diff = xy[:, None, :] - xy[None, :, :]
+        with np.errstate(over="ignore", invalid="ignore"):
+            diff = xy[:, None, :] - xy[None, :, :]
+            sq = (diff**2).sum(axis=-1)
+        if not np.isfinite(sq).all() or not np.isfinite(q).all():
+            raise InputError("areas: coordinates or degradations too large to compute with")
         set_(self, "n", len(trip))
         set_(self, "ids", _readonly(np.array([a.id for a in trip], dtype=np.int64)))
         set_(self, "q", _readonly(q))
         set_(self, "unit_energy", _readonly(self.seeding.eta * q + self.seeding.photo_energy))
         set_(self, "cap", _readonly(np.array([a.capacity for a in trip], dtype=np.int64)))
-        set_(self, "dist", _readonly(np.sqrt((diff**2).sum(axis=-1))))
+        set_(self, "dist", _readonly(np.sqrt(sq)))
         set_(self, "k", self.uav.k)
         set_(self, "skipped", skipped)
 
@@ -156,7 +160,9 @@ class Instance:
         """Area index of a restorable area id; :class:`InputError` if unknown or skipped."""
         hits = np.flatnonzero(self.ids == area_id)
         if hits.size == 0:
-            raise InputError(f"area id {area_id} is not a restorable area of instance {self.name!r}")
+            raise InputError(
+                f"area id {area_id} is not a restorable area of instance {self.name!r}"
+            )
         return int(hits[0])
 
     def tour_from_ids(self, tour_ids: list[int]) -> np.ndarray:
@@ -176,8 +182,14 @@ class Instance:
 def _finite(value: Any, where: str, *, positive: bool = False, integer: bool = False) -> None:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise InputError(f"{where}: expected a number, got {type(value).__name__}")
-    if not math.isfinite(value):
-        raise InputError(f"{where}: must be finite, got {value}")
+    try:
+        finite = math.isfinite(value)
+    except OverflowError:  # a huge JSON integer
+        finite = False
+    if not finite:
+        raise InputError(
+            f"{where}: must be a finite number of reasonable size, got {str(value)[:24]}"
+        )
     if integer and float(value) != int(value):
         raise InputError(f"{where}: expected an integer, got {value}")
     if positive and value <= 0:
@@ -195,7 +207,9 @@ def _validate(inst: Instance) -> None:
     if inst.seed_capacity is not None:
         _finite(inst.seed_capacity, "seed_capacity", positive=True)
     for f in fields(UAV):
-        _finite(getattr(inst.uav, f.name), f"uav.{f.name}", positive=True, integer=f.name == "rotors")
+        _finite(
+            getattr(inst.uav, f.name), f"uav.{f.name}", positive=True, integer=f.name == "rotors"
+        )
     for f in fields(Seeding):
         value = getattr(inst.seeding, f.name)
         _finite(value, f"seeding.{f.name}")
@@ -292,7 +306,7 @@ def instance_from_dict(data: Any) -> Instance:
     _unknown(uav_d, _UAV_KEYS, "uav")
     for key, value in uav_d.items():
         _finite(value, f"uav.{key}", positive=True, integer=key == "rotors")
-    uav = UAV(**{k: (int(v) if k == "rotors" else float(v)) for k, v in uav_d.items()})
+    uav = UAV(**{k: (int(v) if k == "rotors" else float(v)) for k, v in uav_d.items()})  # type: ignore[arg-type]
     seeding_d = _mapping(d.get("seeding", {}), "seeding")
     _unknown(seeding_d, _SEEDING_KEYS, "seeding")
     for key, value in seeding_d.items():

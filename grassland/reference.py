@@ -11,8 +11,10 @@ from .result import Result
 from .tours import nearest_neighbour_tour
 
 
-def greedy(inst: Instance, *, seed: int = 0, time_limit: float | None = None, **params: object) -> Result:
-    """Nearest-neighbour tour from the base, then sigma = 1 grown by the cheapest unit while feasible.
+def greedy(
+    inst: Instance, *, seed: int = 0, time_limit: float | None = None, **params: object
+) -> Result:
+    """Nearest-neighbour tour, then sigma = 1 grown by the cheapest unit while feasible.
 
     Deterministic: ``seed`` and ``time_limit`` are accepted for a uniform interface and unused.
     """

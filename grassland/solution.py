@@ -81,7 +81,9 @@ def _reject_constant(name: str) -> float:
     raise InputError(f"{name} is not a valid number")
 
 
-def parse_plan(inst: Instance, text: str, source: str = "<string>") -> tuple[np.ndarray, np.ndarray]:
+def parse_plan(
+    inst: Instance, text: str, source: str = "<string>"
+) -> tuple[np.ndarray, np.ndarray]:
     """Read the plan of a solution file as (tour indices, sigma), checked against ``inst``.
 
     Raises :class:`InputError` for anything that is not a plan of ``inst``: bad JSON, wrong format,
@@ -118,7 +120,9 @@ def parse_plan(inst: Instance, text: str, source: str = "<string>") -> tuple[np.
         if isinstance(area_id, bool) or not isinstance(area_id, int):
             raise InputError(f"{source}: tour[{pos}]: expected an area id, got {area_id!r}")
         if area_id in skipped:
-            raise InputError(f"{source}: tour[{pos}]: area id {area_id} is skipped (not restorable)")
+            raise InputError(
+                f"{source}: tour[{pos}]: area id {area_id} is skipped (not restorable)"
+            )
         if area_id not in set(inst.ids.tolist()):
             raise InputError(f"{source}: tour[{pos}]: unknown area id {area_id}")
         if area_id in seen:

@@ -1,0 +1,44 @@
+"""Shared fixtures: small hand-built instances whose numbers are worked out in the tests."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from grassland.instance import UAV, Area, Instance, Seeding
+
+ROOT = Path(__file__).resolve().parents[1]
+INSTANCES = ROOT / "instances"
+
+# k = sqrt(g^3 / (2 rho varsigma h)) = sqrt(8 / (2 * 1 * 1 * 4)) = 1, M = 1
+HAND_UAV = UAV(mass=1.0, gravity=2.0, air_density=1.0, rotor_area=1.0, rotors=4)
+# q_i = (1 + l_i) ** 1; seeding energy 10 q_i and photo 1 per unit circle
+HAND_SEEDING = Seeding(eta=10.0, gamma=1.0, photo_energy=1.0)
+
+
+def hand_instance(n_areas: int, battery: float = 1000.0) -> Instance:
+    """A (0,0) base; A(3,4) l=0.5, B(3,0) l=0.6, C(0,4) l=0.8, D(9,9) l=0.9 (not restorable)."""
+    areas = [
+        Area(1, 3.0, 4.0, 0.5, 3),
+        Area(2, 3.0, 0.0, 0.6, 3),
+        Area(3, 0.0, 4.0, 0.8, 3),
+    ][:n_areas] + [Area(4, 9.0, 9.0, 0.9, 5)]
+    return Instance(
+        name=f"hand-{n_areas}",
+        base=(0.0, 0.0),
+        battery_capacity=battery,
+        areas=tuple(areas),
+        uav=HAND_UAV,
+        seeding=HAND_SEEDING,
+    )
+
+
+@pytest.fixture
+def two_areas() -> Instance:
+    return hand_instance(2)
+
+
+@pytest.fixture
+def three_areas() -> Instance:
+    return hand_instance(3)
