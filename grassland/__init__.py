@@ -3,7 +3,7 @@
 from .allocation import Allocation, exact_allocation, greedy_allocation
 from .errors import InputError
 from .evaluator import Evaluation, energy_batch, evaluate, feasible_batch
-from .instance import Area, Instance, Seeding, UAV, read_instance, write_instance
+from .instance import UAV, Area, Instance, Seeding, read_instance, write_instance
 from .result import History, Result
 
 __version__ = "0.1.0"
