@@ -1,0 +1,96 @@
+"""Parameters of the cooperative heuristics: frozen, validated, the paper's defaults.
+
+The defaults are the paper's, section 5.1.3 ("Parameter Settings"): tour neighbourhood 36,
+``gen_max`` 91, PBIL population ``NP`` 10, ``T_max`` 80, learning rate ``alpha`` 0.2, elite share
+``theta`` 0.3. Fields marked "not in the paper" are this project's choices (docs/heuristics.md).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any, TypeVar
+
+from grassland.errors import InputError
+
+T = TypeVar("T")
+
+
+def _check_int(name: str, value: Any, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(f"parameter {name!r}: expected an integer, got {value!r}")
+    if value < low:
+        raise InputError(f"parameter {name!r}: must be >= {low}, got {value}")
+
+
+def _check_open_unit(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"parameter {name!r}: expected a number, got {value!r}")
+    if not math.isfinite(value) or not 0.0 < value < 1.0:
+        raise InputError(f"parameter {name!r}: must lie in (0, 1), got {value}")
+
+
+def from_mapping(cls: type[T], params: Mapping[str, Any]) -> T:
+    """Build the params dataclass ``cls`` from keywords; unknown or bad values raise InputError."""
+    known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(params) - known)
+    if unknown:
+        raise InputError(
+            f"unknown parameter {unknown[0]!r}; known parameters: {', '.join(sorted(known))}"
+        )
+    return cls(**params)
+
+
+@dataclass(frozen=True)
+class HeuristicParams:
+    """Parameters of HA, PBIL, MRELS and ILS and of the cooperative loop (paper, section 5.1.3)."""
+
+    generations: int = 91  # gen_max, section 5.1.3
+    neighbourhood: int = 36  # tour neighbourhood size, section 5.1.3
+    population: int = 10  # PBIL NP, section 5.1.3
+    iterations: int = 80  # PBIL T_max, section 5.1.3 (also the ILS iteration count)
+    learning_rate: float = 0.2  # PBIL alpha, section 5.1.3
+    elite_share: float = 0.3  # PBIL theta, section 5.1.3
+    ils_strength: int = 2  # areas re-drawn per ILS kick (not in the paper)
+    threads: int = 1  # numba threads for the neighbourhood batch (not in the paper)
+    max_evaluations: int | None = None  # optional counted budget (not in the paper)
+
+    def __post_init__(self) -> None:
+        for name in ("generations", "neighbourhood", "population", "iterations", "ils_strength"):
+            _check_int(name, getattr(self, name), 1)
+        _check_int("threads", self.threads, 1)
+        _check_open_unit("learning_rate", self.learning_rate)
+        _check_open_unit("elite_share", self.elite_share)
+        if self.max_evaluations is not None:
+            _check_int("max_evaluations", self.max_evaluations, 1)
+
+    @property
+    def n_elite(self) -> int:
+        """Size ``SP = theta * NP`` of the superior sub-population (rounded, at least 1)."""
+        return max(1, min(self.population, round(self.elite_share * self.population)))
+
+    @classmethod
+    def from_kwargs(cls, params: Mapping[str, Any]) -> HeuristicParams:
+        return from_mapping(cls, params)
+
+
+@dataclass(frozen=True)
+class CoopDPParams:
+    """Parameters of ``coop-dp`` (beyond the paper; docs/heuristics.md)."""
+
+    restarts: int = 6  # independent local searches (NN tour, its reverse, then random kicks)
+    kicks: int = 30  # perturbation + local search rounds per restart (iterated local search)
+    polish: int = 8  # best distinct tours re-scored by the exact allocation at the end
+    max_evaluations: int | None = None  # optional counted budget on greedy tour scorings
+
+    def __post_init__(self) -> None:
+        _check_int("restarts", self.restarts, 1)
+        _check_int("kicks", self.kicks, 0)
+        _check_int("polish", self.polish, 1)
+        if self.max_evaluations is not None:
+            _check_int("max_evaluations", self.max_evaluations, 1)
+
+    @classmethod
+    def from_kwargs(cls, params: Mapping[str, Any]) -> CoopDPParams:
+        return from_mapping(cls, params)
