@@ -1,0 +1,407 @@
+"""Certified optima by resource-constrained labelling (issue 7).
+
+The GRP of SPEC section 1 is solved as a sequence of feasibility questions: *is there a plan that
+restores at least ``T`` units?* with ``T = incumbent + 1``. If a plan is found it is re-scored by
+the core evaluator, the incumbent rises and the question is asked again; when the search proves
+that no plan reaches ``T``, the incumbent (``T - 1``) is optimal.
+
+The search builds tours **backwards** from the return to the base. A label at bucket
+``(S, f)``, with ``S`` the set of areas already placed at the end of the tour and ``f`` the first
+of them, holds ``(U, L, E)``: units sown in the suffix, the seed load carried into ``f`` and the
+energy of the suffix (its seeding and photography, Eqs. 5-6, and the flight of the legs out of
+``f`` back to the base, Eqs. 1, 8-9). Prepending area ``g`` with ``sigma_g = s`` gives
+``(U + s, L + q_g s, E + k d(g, f) (M + L)^1.5 + (eta q_g + e_ap) s)``: the load carried into
+``f`` is exactly what the leg ``g -> f`` carries. Stage ``m`` holds every suffix of ``m`` areas.
+
+What keeps the label count small:
+
+* **Dominance** in a bucket: ``U >=``, ``L <=``, ``E <=`` (any completion of the dominated label
+  completes the other with no more energy and no fewer units).
+* **Unit cap**: a suffix keeps at most ``T - |remaining areas|`` units. A plan with more than
+  ``T`` units can be cut down to exactly ``T`` (lower ``sigma`` lowers both the work and every
+  load), and in a plan with exactly ``T`` units every suffix obeys the cap.
+* **Completion bound** (name ``hk-radial-extras``): the energy still needed by the prefix, i.e.
+  the remaining areas ``R`` and the flight from the base through ``R`` to ``f``, is at least
+
+  - ``sum_{i in R} u_i`` (one unit per area);
+  - ``k * integral_0^H (M + L + Q_R(x))^1.5 dx``: ``H`` is the exact shortest path from the base
+    through ``R`` to ``f`` (a Held-Karp table, built once), and the load at distance ``x`` along
+    the path is at least ``L`` plus the seeds ``Q_R(x)`` of the areas ``i`` with
+    ``d(0, i) > x`` (no area is reached before its radial distance);
+  - the cheapest ``T - U - |R|`` units beyond one per area, priced area by area at
+    ``u_i + 1.5 k sqrt(M + L) q_i d(0, i)`` (convexity of the power term, carried at least
+    ``d(0, i)``), at most ``c_i - 1`` of them at area ``i``.
+
+  The first two parts grow with ``s``, so the loop over ``sigma_g`` stops as soon as they alone
+  exceed the battery.
+
+Exactness: the bounds and the dominance never remove the last witness of a plan with ``T`` units
+(see ``docs/labelling.md``); every plan the search returns is re-scored by
+:func:`grassland.evaluator.evaluate`. Tests compare the optima with brute force and the MILP.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from grassland.allocation import exact_allocation
+from grassland.errors import InputError
+from grassland.evaluator import evaluate
+from grassland.instance import Instance
+from grassland.result import Result
+from grassland.tours import nearest_neighbour_tour
+
+from . import labelling_kernels as kern
+
+BOUND_NAME = "hk-radial-extras"
+#: Held-Karp needs ``2^n n`` doubles: 21 areas already take 350 MB.
+MAX_AREAS = 21
+#: Relative slack on the battery when *pruning* (never when accepting a plan): the bound and the
+#: evaluator add the same terms in different orders.
+PRUNE_RTOL = 1e-12
+
+
+@dataclass
+class _Search:
+    """Outcome of one feasibility search for a target ``T``."""
+
+    status: str  # "found", "proved", "time_limit", "memory_limit"
+    tour: np.ndarray | None = None
+    sigma: np.ndarray | None = None
+    created: int = 0
+    kept: int = 0
+    peak_bytes: int = 0
+    stage_labels: list[int] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _Data:
+    """The instance as the kernels read it."""
+
+    n: int
+    q: np.ndarray
+    u: np.ndarray
+    cap: np.ndarray
+    dist: np.ndarray
+    order_d0: np.ndarray
+    hk: np.ndarray
+    mass: float
+    k: float
+    limit: float
+    prune_limit: float
+    seed_cap: float
+
+
+def _data(inst: Instance) -> _Data:
+    n = inst.n
+    dist = np.ascontiguousarray(inst.dist, dtype=float)
+    return _Data(
+        n=n,
+        q=np.ascontiguousarray(inst.q, dtype=float),
+        u=np.ascontiguousarray(inst.unit_energy, dtype=float),
+        cap=np.ascontiguousarray(inst.cap, dtype=np.int64),
+        dist=dist,
+        order_d0=np.argsort(dist[0, 1:], kind="stable").astype(np.int64),
+        hk=kern.held_karp(dist, n),
+        mass=float(inst.mass),
+        k=float(inst.k),
+        limit=float(inst.energy_limit),
+        prune_limit=float(inst.energy_limit) * (1.0 + PRUNE_RTOL),
+        seed_cap=math.inf if inst.seed_capacity is None else inst.seed_capacity * (1 + 1e-9),
+    )
+
+
+def _expand(data: _Data, masks: np.ndarray, prev: dict[str, Any], pos: np.ndarray, target: int):  # type: ignore[no-untyped-def]
+    return kern.expand(
+        masks,
+        pos,
+        prev["off"],
+        prev["U"],
+        prev["L"],
+        prev["E"],
+        data.q,
+        data.u,
+        data.cap,
+        data.dist,
+        data.order_d0,
+        data.hk,
+        data.mass,
+        data.k,
+        data.limit,
+        data.prune_limit,
+        data.seed_cap,
+        target,
+        data.n,
+    )
+
+
+def _stage0(n: int) -> dict[str, Any]:
+    off = np.zeros(n + 2, dtype=np.int64)
+    off[n + 1] = 1  # bucket (mask 0, base) holds the empty suffix
+    return {
+        "masks": np.zeros(1, dtype=np.int64),
+        "off": off,
+        "U": np.zeros(1, dtype=np.int32),
+        "L": np.zeros(1),
+        "E": np.zeros(1),
+        "parent": np.full(1, -1, dtype=np.int64),
+        "sig": np.zeros(1, dtype=np.int16),
+    }
+
+
+def _search(
+    data: _Data,
+    target: int,
+    deadline: float,
+    threads: int,
+    memory_limit: float,
+    pool: ThreadPoolExecutor | None,
+) -> _Search:
+    """Prove that no plan restores ``target`` units, or return one that does."""
+    n = data.n
+    stride = n + 1
+    pos = np.full(1 << n, -1, dtype=np.int64)
+    pos[0] = 0
+    stages = [_stage0(n)]
+    out = _Search("proved")
+    kept_bytes = 0
+    for _m in range(1, n + 1):
+        prev = stages[-1]
+        # bucket offsets are per (mask, f); a mask is alive if any of its buckets has labels
+        per_mask = prev["off"][stride :: stride] - prev["off"][0:-1:stride]
+        alive = per_mask > 0
+        masks = kern.next_masks(prev["masks"], alive, n)
+        if masks.size == 0:
+            break
+        pieces = max(1, min(masks.size, max(4 * threads, masks.size // 4000)))
+        chunks = np.array_split(masks, pieces)
+        parts: list[Any] = []
+        if pool is None:
+            for chunk in chunks:
+                parts.append(_expand(data, chunk, prev, pos, target))
+                if time.perf_counter() > deadline:
+                    out.status = "time_limit"
+                    return out
+        else:
+            futures = [pool.submit(_expand, data, chunk, prev, pos, target) for chunk in chunks]
+            for fut in futures:
+                parts.append(fut.result())
+                if time.perf_counter() > deadline:
+                    for f in futures:
+                        f.cancel()
+                    out.status = "time_limit"
+                    return out
+        offs, total = [], 0
+        for part in parts:
+            offs.append(part[0][:-1] + total)
+            total += int(part[0][-1])
+        off = np.concatenate(offs + [np.array([total], dtype=np.int64)])
+        stage = {
+            "masks": masks,
+            "off": off,
+            "U": np.concatenate([p[1] for p in parts]),
+            "L": np.concatenate([p[2] for p in parts]),
+            "E": np.concatenate([p[3] for p in parts]),
+            "parent": np.concatenate([p[4] for p in parts]),
+            "sig": np.concatenate([p[5] for p in parts]),
+        }
+        out.created += sum(int(p[6]) for p in parts)
+        out.kept += total
+        out.stage_labels.append(total)
+        # the resources of older stages are no longer needed; parents and sigmas are
+        for key in ("U", "L", "E"):
+            prev[key] = None
+        pos[prev["masks"]] = -1
+        pos[masks] = np.arange(masks.size)
+        stages.append(stage)
+        kept_bytes += total * 10
+        live = kept_bytes + total * 20 + sum(p[1].nbytes for p in parts)
+        out.peak_bytes = max(out.peak_bytes, live + data.hk.nbytes + pos.nbytes)
+        if out.peak_bytes > memory_limit:
+            out.status = "memory_limit"
+            return out
+        if total == 0:
+            return out
+    last = stages[-1]
+    if len(stages) <= n or last["U"].size == 0:
+        return out
+    # a complete plan with exactly ``target`` units: rebuild it from the parent trail
+    idx = int(np.argmin(last["E"]))
+    tour, sigma = [], []
+    for m in range(n, 0, -1):
+        st = stages[m]
+        b = int(np.searchsorted(st["off"], idx, side="right")) - 1
+        tour.append(b % stride)
+        sigma.append(int(st["sig"][idx]))
+        idx = int(st["parent"][idx])
+    out.status = "found"
+    out.tour = np.array(tour, dtype=np.int64)
+    out.sigma = np.array(sigma, dtype=np.int64)
+    return out
+
+
+def root_upper_bound(inst: Instance, data: _Data | None = None) -> int:
+    """Largest ``T`` whose one-area suffixes are not all cut by the completion bound.
+
+    A valid upper bound on the optimum (``n - 1`` if even ``T = n`` is cut: then no plan exists).
+    """
+    data = data or _data(inst)
+    n = data.n
+    prev = _stage0(n)
+    pos = np.full(1 << n, -1, dtype=np.int64)
+    pos[0] = 0
+    masks = np.array([1 << g for g in range(n)], dtype=np.int64)
+    lo, hi = n - 1, int(data.cap.sum())  # lo: "may be reachable" is known up to lo
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if int(_expand(data, masks, prev, pos, mid)[0][-1]) > 0:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+def _internal_incumbent(inst: Instance) -> tuple[np.ndarray, np.ndarray] | None:
+    """Best exact allocation over the nearest-neighbour tour and its reverse."""
+    best: tuple[np.ndarray, np.ndarray] | None = None
+    best_units = -1
+    nn = nearest_neighbour_tour(inst)
+    for tour in (nn, nn[::-1].copy()):
+        alloc = exact_allocation(inst, tour)
+        if alloc.sigma is not None and alloc.restored > best_units:
+            best, best_units = (tour, alloc.sigma), alloc.restored
+    return best
+
+
+def _check_plan(inst: Instance, tour: Any, sigma: Any) -> int | None:
+    ev = evaluate(inst, list(map(int, tour)), list(map(int, sigma)))
+    return int(ev.restored) if ev.feasible else None
+
+
+def solve_labelling(
+    inst: Instance,
+    incumbent: tuple[Any, Any] | None,
+    time_limit: float | None = None,
+    threads: int = 1,
+    *,
+    memory_limit_gb: float = 16.0,
+) -> Result:
+    """Proven optimum of ``inst`` by backward labelling with target ``T = incumbent + 1``.
+
+    Parameters
+    ----------
+    inst
+        The instance (at most ``MAX_AREAS`` restorable areas).
+    incumbent
+        ``None`` or a feasible ``(tour, sigma)`` in area indices. A good one (``coop-dp``) makes
+        the proof much faster; an infeasible one is ignored (and counted in ``stats``).
+    time_limit
+        Seconds of wall clock, or ``None``.
+    threads
+        Python threads expanding a stage (the kernels release the GIL).
+    memory_limit_gb
+        Stop with ``memory_limit`` when the stored labels would need more.
+
+    Returns
+    -------
+    Result
+        The best plan and ``stats``: ``status`` (``optimal``, ``infeasible``, ``time_limit``,
+        ``memory_limit``), ``upper_bound``, ``lower_bound``, ``gap``,
+        ``target_proved_infeasible``, ``labels`` (created: passed the bound, summed over
+        rounds), ``labels_kept``, ``bound``, ``rounds``, ``peak_memory_mb``.
+    """
+    start = time.perf_counter()
+    n = inst.n
+    if n > MAX_AREAS:
+        raise InputError(f"labelling: at most {MAX_AREAS} restorable areas, got {n}")
+    if threads < 1:
+        raise InputError(f"labelling: threads must be >= 1, got {threads}")
+    if time_limit is not None and not time_limit > 0:
+        raise InputError(f"labelling: time_limit must be > 0, got {time_limit}")
+    deadline = math.inf if time_limit is None else start + time_limit
+    stats: dict[str, Any] = {"bound": BOUND_NAME, "method": "labelling", "threads": threads}
+    best: tuple[np.ndarray, np.ndarray] | None = None
+    best_units = -1
+    rejected = 0
+    candidates: list[tuple[Any, Any] | None] = [incumbent]
+    candidates.append(_internal_incumbent(inst))
+    for cand in candidates:
+        if cand is None:
+            continue
+        tour, sigma = np.asarray(cand[0], dtype=np.int64), np.asarray(cand[1], dtype=np.int64)
+        units = _check_plan(inst, tour, sigma)
+        if units is None:
+            rejected += 1
+        elif units > best_units:
+            best, best_units = (tour, sigma), units
+    stats["incumbent_restored"] = best_units if best is not None else None
+    stats["incumbent_rejected"] = rejected
+    data = _data(inst)
+    target = max(best_units + 1, n)
+    created = kept = rounds = 0
+    peak = 0
+    status = "optimal"
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    try:
+        while True:
+            rounds += 1
+            res = _search(data, target, deadline, threads, memory_limit_gb * 2**30, pool)
+            created += res.created
+            kept += res.kept
+            peak = max(peak, res.peak_bytes)
+            stats.setdefault("round_targets", []).append(target)
+            if res.status == "found":
+                assert res.tour is not None and res.sigma is not None
+                units = _check_plan(inst, res.tour, res.sigma)
+                if units is None or units < target:
+                    raise RuntimeError(
+                        f"labelling: a plan for target {target} failed the evaluator on "
+                        f"{inst.name}; this is a bug"
+                    )
+                best, best_units = (res.tour, res.sigma), units
+                target = units + 1
+                continue
+            if res.status == "proved":
+                stats["target_proved_infeasible"] = target
+                status = "optimal" if best is not None else "infeasible"
+            else:
+                status = res.status
+            break
+    finally:
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    if status in ("optimal", "infeasible"):
+        upper = target - 1 if best is not None else None
+    else:
+        stats["target_proved_infeasible"] = None
+        upper = root_upper_bound(inst, data)
+    lower = best_units if best is not None else None
+    stats.update(
+        status=status,
+        upper_bound=upper,
+        lower_bound=lower,
+        gap=_gap(lower, upper),
+        labels=created,
+        labels_kept=kept,
+        rounds=rounds,
+        peak_memory_mb=round(peak / 2**20, 1),
+    )
+    return Result(
+        tour=None if best is None else best[0],
+        sigma=None if best is None else best[1],
+        runtime_s=time.perf_counter() - start,
+        stats=stats,
+    )
+
+
+def _gap(lower: int | None, upper: int | None) -> float | None:
+    """``(upper - lower) / upper``; 0 when proven, ``None`` without both bounds."""
+    if lower is None or upper is None:
+        return None
+    return 0.0 if upper <= 0 else (upper - lower) / upper

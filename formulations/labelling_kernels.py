@@ -1,0 +1,354 @@
+"""Numba kernels of the exact labelling algorithm (see :mod:`.labelling` for the method).
+
+Areas are numbered ``0 .. n-1``; a set of areas is a bit mask. Distance node ``a + 1`` is area
+``a`` and node 0 the base. A *stage* holds the labels of every suffix with the same number of
+areas, grouped in buckets ``(mask, f)``: ``mask`` the set of areas placed at the end of the tour,
+``f`` the first area of that suffix (``f == n`` stands for the base, used only by the empty suffix
+of stage 0). A label is ``(U, L, E)``: units sown in the suffix, seed load carried into ``f`` and
+energy of the suffix (its seeding, photography and the legs out of ``f`` up to the base).
+
+The kernels release the GIL so that a stage's expansion runs on several Python threads.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def held_karp(dist: np.ndarray, n: int) -> np.ndarray:
+    """Shortest paths from the base: ``hk[mask, j]`` visits exactly ``mask`` and ends at ``j``.
+
+    ``inf`` where ``j`` is not in ``mask``. Built once; ``O(2^n n^2)``.
+    """
+    full = 1 << n
+    hk = np.full((full, n), np.inf)
+    for j in range(n):
+        hk[1 << j, j] = dist[0, j + 1]
+    for mask in range(1, full):
+        for j in range(n):
+            if not (mask >> j) & 1:
+                continue
+            dj = hk[mask, j]
+            if dj == np.inf:
+                continue
+            for h in range(n):
+                if (mask >> h) & 1:
+                    continue
+                nm = mask | (1 << h)
+                v = dj + dist[j + 1, h + 1]
+                if v < hk[nm, h]:
+                    hk[nm, h] = v
+    return hk
+
+
+@numba.njit(cache=True)
+def next_masks(prev_masks: np.ndarray, prev_alive: np.ndarray, n: int) -> np.ndarray:
+    """Sorted masks of the next stage: every ``mask | g`` of a previous mask that has labels."""
+    seen = np.zeros(1 << n, dtype=np.bool_)
+    count = 0
+    for i in range(prev_masks.shape[0]):
+        if not prev_alive[i]:
+            continue
+        m = prev_masks[i]
+        for g in range(n):
+            if (m >> g) & 1:
+                continue
+            nm = m | (1 << g)
+            if not seen[nm]:
+                seen[nm] = True
+                count += 1
+    out = np.empty(count, dtype=np.int64)
+    c = 0
+    for nm in range(1 << n):
+        if seen[nm]:
+            out[c] = nm
+            c += 1
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _pow15(x: float) -> float:
+    return x * np.sqrt(x)
+
+
+@numba.njit(cache=True)
+def _grow_f(a: np.ndarray, need: int) -> np.ndarray:
+    if need <= a.shape[0]:
+        return a
+    b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@numba.njit(cache=True)
+def _grow_i32(a: np.ndarray, need: int) -> np.ndarray:
+    if need <= a.shape[0]:
+        return a
+    b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@numba.njit(cache=True)
+def _grow_i64(a: np.ndarray, need: int) -> np.ndarray:
+    if need <= a.shape[0]:
+        return a
+    b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@numba.njit(cache=True)
+def _grow_i16(a: np.ndarray, need: int) -> np.ndarray:
+    if need <= a.shape[0]:
+        return a
+    b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@numba.njit(cache=True)
+def extras_bound(
+    need: int,
+    t: float,
+    r_u: np.ndarray,
+    r_a: np.ndarray,
+    r_ec: np.ndarray,
+    r: int,
+    cost: np.ndarray,
+    room: np.ndarray,
+) -> float:
+    """Least energy of ``need`` units beyond one per remaining area, priced area by area.
+
+    One more unit at area ``i`` costs its seeding and photography ``u_i`` plus, by convexity of
+    ``(M + x) ** 1.5``, at least ``1.5 sqrt(M + L) q_i`` per unit of distance it is carried, and
+    it is carried at least ``d(0, i)``: ``t = 1.5 k sqrt(M + L)``, ``r_a = q d0``. ``r_ec`` is the
+    room ``c_i - 1``. ``inf`` when the areas have too little room. ``cost``/``room`` are scratch.
+    """
+    for i in range(r):
+        c = r_u[i] + r_a[i] * t
+        e = r_ec[i]
+        j = i
+        while j > 0 and cost[j - 1] > c:
+            cost[j] = cost[j - 1]
+            room[j] = room[j - 1]
+            j -= 1
+        cost[j] = c
+        room[j] = e
+    total = 0.0
+    left = need
+    for i in range(r):
+        take = room[i] if room[i] < left else left
+        total += take * cost[i]
+        left -= take
+        if left == 0:
+            return total
+    return np.inf
+
+
+@numba.njit(cache=True, nogil=True)
+def expand(
+    masks: np.ndarray,
+    prev_pos: np.ndarray,
+    prev_off: np.ndarray,
+    p_u: np.ndarray,
+    p_l: np.ndarray,
+    p_e: np.ndarray,
+    q: np.ndarray,
+    u: np.ndarray,
+    cap: np.ndarray,
+    dist: np.ndarray,
+    order_d0: np.ndarray,
+    hk: np.ndarray,
+    mass: float,
+    k: float,
+    limit: float,
+    prune_limit: float,
+    seed_cap: float,
+    target: int,
+    n: int,
+):  # type: ignore[no-untyped-def]
+    """Labels of the next stage for the new ``masks`` (pull: each new bucket reads its parents).
+
+    For a new bucket ``(mask, g)`` every label of the buckets ``(mask - g, f)`` is extended by
+    ``g`` with ``sigma_g = s``, kept if its completion bound fits the battery, then the bucket is
+    filtered by dominance (units >=, load <=, energy <=).
+
+    Returns
+    -------
+    tuple
+        ``off`` (bucket offsets, ``len(masks) * (n + 1) + 1``; bucket ``mi * (n + 1) + g``),
+        ``U``, ``L``, ``E``, ``parent`` (index into the previous stage) and ``sig`` (sigma of the
+        bucket's first area) of the kept labels, and the number of labels created (passed the
+        bound, before dominance).
+    """
+    stride = n + 1
+    full = (1 << n) - 1
+    nm = masks.shape[0]
+    off = np.zeros(nm * stride + 1, dtype=np.int64)
+    o_u = np.empty(1024, dtype=np.int32)
+    o_l = np.empty(1024)
+    o_e = np.empty(1024)
+    o_par = np.empty(1024, dtype=np.int64)
+    o_sig = np.empty(1024, dtype=np.int16)
+    c_u = np.empty(1024, dtype=np.int32)
+    c_l = np.empty(1024)
+    c_e = np.empty(1024)
+    c_par = np.empty(1024, dtype=np.int64)
+    c_sig = np.empty(1024, dtype=np.int16)
+    sufmin = np.empty(target + 2)
+    seg_len = np.empty(n + 1)
+    seg_q = np.empty(n + 1)
+    r_u = np.empty(n)
+    r_a = np.empty(n)
+    r_ec = np.empty(n, dtype=np.int64)
+    cost = np.empty(n)
+    room = np.empty(n, dtype=np.int64)
+    d0 = dist[0, 1:]
+    count = 0
+    created = 0
+    for mi in range(nm):
+        mask = masks[mi]
+        rest = full & ~mask
+        # the remaining areas: their work at sigma = 1, seeds, and data of the two bounds
+        r = 0
+        u_rest = 0.0
+        q_rest = 0.0
+        for i in range(n):
+            if (rest >> i) & 1:
+                u_rest += u[i]
+                q_rest += q[i]
+                r_u[r] = u[i]
+                r_a[r] = q[i] * d0[i]
+                r_ec[r] = cap[i] - 1
+                r += 1
+        # radial load bound: area i is reached no earlier than d(0, i) along the path, so the
+        # stretch [d_(j-1), d_(j)) carries at least the seeds of the areas still ahead
+        nseg = 0
+        last = 0.0
+        q_ahead = q_rest
+        for idx in range(n):
+            i = order_d0[idx]
+            if (rest >> i) & 1:
+                seg_len[nseg] = d0[i] - last
+                seg_q[nseg] = q_ahead
+                q_ahead -= q[i]
+                last = d0[i]
+                nseg += 1
+        u_cap = target - r  # a suffix never needs more units than the target leaves it
+        for g in range(stride):
+            b = mi * stride + g
+            off[b] = count
+            if g == n or not (mask >> g) & 1:
+                continue
+            prev = mask ^ (1 << g)
+            p = prev_pos[prev]
+            if p < 0:
+                continue
+            if r > 0:
+                tail = hk[rest | (1 << g), g] - last
+                if tail < 0.0:
+                    tail = 0.0
+            else:
+                tail = 0.0
+            qg = q[g]
+            ug = u[g]
+            ncand = 0
+            for f in range(stride):
+                lo = prev_off[p * stride + f]
+                hi = prev_off[p * stride + f + 1]
+                if lo == hi:
+                    continue
+                node_f = 0 if f == n else f + 1
+                leg = k * dist[g + 1, node_f]
+                for li in range(lo, hi):
+                    uu = p_u[li]
+                    ll = p_l[li]
+                    smax = cap[g]
+                    if u_cap - uu < smax:
+                        smax = u_cap - uu
+                    if smax < 1:
+                        continue
+                    e_leg = p_e[li] + leg * _pow15(mass + ll)
+                    for s in range(1, smax + 1):
+                        l2 = ll + qg * s
+                        if l2 + q_rest > seed_cap:
+                            break
+                        e2 = e_leg + ug * s
+                        if r == 0:
+                            if e2 + k * d0[g] * _pow15(mass + l2) > limit:
+                                break
+                            if uu + s < target:
+                                continue
+                        else:
+                            rad = tail * _pow15(mass + l2)
+                            for j in range(nseg):
+                                rad += seg_len[j] * _pow15(mass + l2 + seg_q[j])
+                            lb = e2 + u_rest + k * rad
+                            if lb > prune_limit:
+                                break  # grows with s: no larger s can fit either
+                            need = target - uu - s - r
+                            if need > 0:
+                                t = 1.5 * k * np.sqrt(mass + l2)
+                                ext = extras_bound(need, t, r_u, r_a, r_ec, r, cost, room)
+                                if lb + ext > prune_limit:
+                                    continue
+                        if ncand >= c_u.shape[0]:
+                            c_u = _grow_i32(c_u, ncand + 1)
+                            c_l = _grow_f(c_l, ncand + 1)
+                            c_e = _grow_f(c_e, ncand + 1)
+                            c_par = _grow_i64(c_par, ncand + 1)
+                            c_sig = _grow_i16(c_sig, ncand + 1)
+                        c_u[ncand] = uu + s
+                        c_l[ncand] = l2
+                        c_e[ncand] = e2
+                        c_par[ncand] = li
+                        c_sig[ncand] = s
+                        ncand += 1
+            created += ncand
+            if ncand == 0:
+                continue
+            # dominance: in load order, a label is dominated iff a kept one (load <=) has units
+            # >= and energy <=; sufmin[v] = least energy of the kept labels with units >= v
+            order = np.argsort(c_l[:ncand])
+            umin = target
+            for ci in range(ncand):
+                if c_u[ci] < umin:
+                    umin = c_u[ci]
+            for v in range(umin, target + 1):
+                sufmin[v] = np.inf
+            need_room = count + ncand
+            if need_room > o_u.shape[0]:
+                o_u = _grow_i32(o_u, need_room)
+                o_l = _grow_f(o_l, need_room)
+                o_e = _grow_f(o_e, need_room)
+                o_par = _grow_i64(o_par, need_room)
+                o_sig = _grow_i16(o_sig, need_room)
+            for oi in range(ncand):
+                ci = order[oi]
+                uu = c_u[ci]
+                ee = c_e[ci]
+                if sufmin[uu] <= ee:
+                    continue
+                v = uu
+                while v >= umin and sufmin[v] > ee:
+                    sufmin[v] = ee
+                    v -= 1
+                o_u[count] = uu
+                o_l[count] = c_l[ci]
+                o_e[count] = ee
+                o_par[count] = c_par[ci]
+                o_sig[count] = c_sig[ci]
+                count += 1
+    off[nm * stride] = count
+    return (
+        off,
+        o_u[:count].copy(),
+        o_l[:count].copy(),
+        o_e[:count].copy(),
+        o_par[:count].copy(),
+        o_sig[:count].copy(),
+        created,
+    )
