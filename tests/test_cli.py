@@ -119,6 +119,7 @@ def test_verify_rejects_broken_solutions(
         ["solve", str(PAPER), "-a", "greedy", "--out", "OUT", "--seed", "abc"],
         ["solve", str(PAPER), "-a", "greedy"],
         ["solve", str(PAPER), "-a", "greedy", "--out", "no/such/folder/OUT"],
+        ["solve", str(PAPER), "-a", "greedy", "--out", "."],
         ["bogus"],
         ["generate", "--side", "500"],
         ["generate", "--side", "550", "--n", "3", "--seed", "1"],

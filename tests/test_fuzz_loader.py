@@ -100,7 +100,7 @@ def test_atomic_write_leaves_old_content_on_failure(
         raise OSError("disk full")
 
     monkeypatch.setattr("grassland.io.os.replace", boom)
-    with pytest.raises(OSError):
+    with pytest.raises(InputError, match="cannot write"):
         atomic_write_text(target, "new")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["f.json"]  # no temp file left behind
