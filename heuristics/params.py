@@ -79,10 +79,10 @@ class HeuristicParams:
 class CoopDPParams:
     """Parameters of ``coop-dp`` (beyond the paper; docs/heuristics.md)."""
 
-    restarts: int = 6  # independent local searches (NN tour, its reverse, then random kicks)
-    kicks: int = 30  # perturbation + local search rounds per restart (iterated local search)
+    restarts: int = 4  # independent local searches (NN tour, its reverse, then random kicks)
+    kicks: int = 10  # perturbation + local search rounds per restart (iterated local search)
     polish: int = 8  # best distinct tours re-scored by the exact allocation at the end
-    max_evaluations: int | None = None  # optional counted budget on greedy tour scorings
+    max_evaluations: int | None = None  # optional counted budget: tours scored
 
     def __post_init__(self) -> None:
         _check_int("restarts", self.restarts, 1)

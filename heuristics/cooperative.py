@@ -1,0 +1,136 @@
+"""CHAPBILM, CHAPBIL and CHAILS: the paper's cooperative method (section 4, Algorithm 1).
+
+One loop, three allocation presets (``allocation="pbilm" | "pbil" | "ils"``):
+
+1. nearest-neighbour tour, allocated by the chosen stage (Algorithm 1, lines 5-9);
+2. each generation: sample ``neighbourhood`` move-neighbours of the current tour (HA), allocate
+   every neighbour with the stage (PBIL 10 x 80, + MRELS for ``pbilm``; ILS + MRELS for ``ils``),
+   move to the best neighbour if it restores at least as much as the current plan (lines 12-15);
+3. MRELS on the best-so-far plan (line 16; not for ``pbil``), update the global best (17-18).
+
+The run stops after ``generations`` generations, or earlier at ``max_evaluations`` or
+``time_limit``. The best plan is re-scored by :func:`grassland.evaluator.evaluate`.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from grassland.allocation import greedy_allocation
+from grassland.errors import InputError
+from grassland.evaluator import evaluate
+from grassland.instance import Instance
+from grassland.result import History, Result
+from grassland.tours import nearest_neighbour_tour
+
+from .allocate import EvaluationCounter, allocate_batch
+from .moves import sample_neighbourhood
+from .mrels import mrels
+from .params import HeuristicParams
+
+ALLOCATIONS = ("pbilm", "pbil", "ils")
+
+
+def _pick(restored: np.ndarray, energy: np.ndarray) -> int:
+    """Index of the best plan: most restored, then least energy, then first."""
+    return int(np.lexsort((energy, -restored))[0])
+
+
+def solve(
+    inst: Instance,
+    *,
+    seed: int,
+    time_limit: float | None = None,
+    allocation: str = "pbilm",
+    **params: Any,
+) -> Result:
+    """Run the cooperative heuristic with allocation stage ``allocation``.
+
+    Parameters
+    ----------
+    seed
+        Seeds the one ``numpy.random.Generator`` of the run (same seed, same result).
+    time_limit
+        Optional wall-clock stop in seconds, checked between generations.
+    allocation
+        ``"pbilm"`` (CHAPBILM), ``"pbil"`` (CHAPBIL) or ``"ils"`` (CHAILS).
+    **params
+        Fields of :class:`HeuristicParams` (paper defaults, section 5.1.3).
+
+    Returns
+    -------
+    grassland.result.Result
+        Best plan, runtime, history (best restored after each generation, and after each tour
+        allocation at its evaluation count) and ``stats``.
+    """
+    if allocation not in ALLOCATIONS:
+        choices = ", ".join(ALLOCATIONS)
+        raise InputError(f"allocation: expected one of {choices}, got {allocation!r}")
+    p = HeuristicParams.from_kwargs(params)
+    start_time = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    history = History()
+    counter = EvaluationCounter(hook=lambda ev, best: history.evaluations.append((ev, best)))
+
+    tour = nearest_neighbour_tour(inst)
+    r, s, e = allocate_batch(inst, tour[None, :], allocation, p, rng, counter)
+    cur_tour, cur_sigma, cur_r, cur_e = tour, s[0].copy(), int(r[0]), float(e[0])
+    best_tour, best_sigma, best_r, best_e = cur_tour, cur_sigma, cur_r, cur_e
+    generations = 0
+    for _gen in range(p.generations):
+        if p.max_evaluations is not None and counter.evaluations >= p.max_evaluations:
+            break
+        if time_limit is not None and time.perf_counter() - start_time >= time_limit:
+            break
+        neighbours = sample_neighbourhood(cur_tour, p.neighbourhood, rng)
+        r, s, e = allocate_batch(inst, neighbours, allocation, p, rng, counter)
+        top = _pick(r, e)
+        if r[top] >= 0 and r[top] >= cur_r:  # ties move along plateaus
+            cur_tour, cur_sigma, cur_r, cur_e = neighbours[top], s[top].copy(), int(r[top]), e[top]
+            if allocation != "pbil":  # Algorithm 1, line 16: MRELS on the best-so-far solution
+                improved = mrels(inst, cur_tour, cur_sigma)
+                counter.add(improved.evaluations, improved.restored)
+                cur_sigma, cur_r, cur_e = improved.sigma, improved.restored, improved.energy
+            if cur_r > best_r or (cur_r == best_r and cur_e < best_e):
+                best_tour, best_sigma, best_r, best_e = cur_tour, cur_sigma, cur_r, cur_e
+        generations += 1
+        history.generations.append(max(best_r, 0))
+    return _result(
+        inst, best_tour, best_sigma, best_r, start_time, history, counter, generations, allocation
+    )
+
+
+def _result(
+    inst: Instance,
+    tour: np.ndarray,
+    sigma: np.ndarray,
+    restored: int,
+    start_time: float,
+    history: History,
+    counter: EvaluationCounter,
+    generations: int,
+    allocation: str,
+) -> Result:
+    stats: dict[str, Any] = {
+        "evaluations": counter.evaluations,
+        "generations_run": generations,
+        "allocation": allocation,
+    }
+    if restored < 0:
+        return Result(None, None, time.perf_counter() - start_time, history, stats)
+    if not evaluate(inst, tour, sigma).feasible:  # never expected: the kernels use the same model
+        fallback = greedy_allocation(inst, tour)
+        stats["rescored_fallback"] = True
+        if not fallback.feasible:
+            return Result(None, None, time.perf_counter() - start_time, history, stats)
+        sigma = fallback.sigma  # type: ignore[assignment]
+    return Result(
+        np.asarray(tour, dtype=np.int64),
+        np.asarray(sigma, dtype=np.int64),
+        time.perf_counter() - start_time,
+        history,
+        stats,
+    )
