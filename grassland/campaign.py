@@ -140,8 +140,10 @@ def execute(task: Task) -> dict[str, Any]:
         "versions": software_versions(), "host": socket.gethostname(),
     }  # fmt: skip
     try:
-        if algorithm not in algorithms.REGISTRY:
-            algorithms.register(task.spec)
+        if algorithm not in algorithms.REGISTRY:  # a plugin known to the driver only
+            task.spec.load()  # importing its module may register it
+            if algorithm not in algorithms.REGISTRY:
+                algorithms.register(task.spec)
         inst = parse_instance(task.instance_json, inst_name)
         result = algorithms.run(
             algorithm, inst, seed=seed, time_limit=task.time_limit, params=task.params
