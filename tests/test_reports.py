@@ -128,8 +128,8 @@ def test_paper_numbers_are_consistent():
         assert all(best >= avg for best, avg, _ in by_side.values())
     # the paper's improvement is computed from unrounded averages: it agrees with the rounded
     # ones to within the rounding (here CHAPBILM 35 vs HA-PBILM 30 at 500: 16.7 % vs 17.02 %)
-    for alg, by_side in paper_numbers.IMPROVEMENT.items():
-        for side, pct in by_side.items():
+    for alg, pct_by_side in paper_numbers.IMPROVEMENT.items():
+        for side, pct in pct_by_side.items():
             a = paper_numbers.RESULTS["chapbilm"][side][1]
             b = paper_numbers.RESULTS[alg][side][1]
             assert abs(100 * (a - b) / b - pct) < 100 * 1.0 / (b - 0.5) + 1e-9, (alg, side)
