@@ -91,6 +91,8 @@ class _Data:
     dist: np.ndarray
     order_d0: np.ndarray
     hk: np.ndarray
+    tab: np.ndarray
+    tab_loads: np.ndarray
     mass: float
     k: float
     limit: float
@@ -98,9 +100,14 @@ class _Data:
     seed_cap: float
 
 
-def _data(inst: Instance) -> _Data:
+def _data(inst: Instance, breakpoints: int = 24) -> _Data:
     n = inst.n
     dist = np.ascontiguousarray(inst.dist, dtype=float)
+    q = np.ascontiguousarray(inst.q, dtype=float)
+    cap = np.ascontiguousarray(inst.cap, dtype=np.int64)
+    top = float((q * cap).sum())  # no suffix carries more
+    tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
+    tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads)
     return _Data(
         n=n,
         q=np.ascontiguousarray(inst.q, dtype=float),
@@ -109,6 +116,8 @@ def _data(inst: Instance) -> _Data:
         dist=dist,
         order_d0=np.argsort(dist[0, 1:], kind="stable").astype(np.int64),
         hk=kern.held_karp(dist, n),
+        tab=tab,
+        tab_loads=tab_loads,
         mass=float(inst.mass),
         k=float(inst.k),
         limit=float(inst.energy_limit),
@@ -131,6 +140,8 @@ def _expand(data: _Data, masks: np.ndarray, prev: dict[str, Any], pos: np.ndarra
         data.dist,
         data.order_d0,
         data.hk,
+        data.tab,
+        data.tab_loads,
         data.mass,
         data.k,
         data.limit,

@@ -44,6 +44,50 @@ def held_karp(dist: np.ndarray, n: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def load_path_tables(
+    dist: np.ndarray, q: np.ndarray, n: int, mass: float, loads: np.ndarray
+) -> np.ndarray:
+    """``tab[b, R]``: least ``sum_legs d (M + loads[b] + seeds of R still ahead)^1.5``.
+
+    Over every path from the base through exactly the areas ``R`` with one unit each (the leg
+    on to the suffix is not included). ``O(len(loads) 2^n n^2)``.
+    """
+    full = 1 << n
+    nb = loads.shape[0]
+    tab = np.zeros((nb, full))
+    qs = np.zeros(full)
+    for z in range(1, full):
+        low = z & -z
+        i = 0
+        while (low >> i) != 1:
+            i += 1
+        qs[z] = qs[z ^ low] + q[i]
+    go = np.zeros((full, n))  # go[Z, j]: from area j (not in Z) through all of Z
+    for b in range(nb):
+        lb = mass + loads[b]
+        for z in range(1, full):
+            pz = (lb + qs[z]) * np.sqrt(lb + qs[z])
+            for j in range(n):
+                if (z >> j) & 1:
+                    continue
+                best = np.inf
+                for h in range(n):
+                    if (z >> h) & 1:
+                        v = dist[j + 1, h + 1] * pz + go[z ^ (1 << h), h]
+                        if v < best:
+                            best = v
+                go[z, j] = best
+            best = np.inf
+            for h in range(n):
+                if (z >> h) & 1:
+                    v = dist[0, h + 1] * pz + go[z ^ (1 << h), h]
+                    if v < best:
+                        best = v
+            tab[b, z] = best
+    return tab
+
+
+@numba.njit(cache=True)
 def next_masks(prev_masks: np.ndarray, prev_alive: np.ndarray, n: int) -> np.ndarray:
     """Sorted masks of the next stage: every ``mask | g`` of a previous mask that has labels."""
     seen = np.zeros(1 << n, dtype=np.bool_)
@@ -112,9 +156,7 @@ def _grow_i16(a: np.ndarray, need: int) -> np.ndarray:
 @numba.njit(cache=True)
 def extras_bound(
     need: int,
-    t: float,
-    r_u: np.ndarray,
-    r_a: np.ndarray,
+    price: np.ndarray,
     r_ec: np.ndarray,
     r: int,
     cost: np.ndarray,
@@ -122,13 +164,12 @@ def extras_bound(
 ) -> float:
     """Least energy of ``need`` units beyond one per remaining area, priced area by area.
 
-    One more unit at area ``i`` costs its seeding and photography ``u_i`` plus, by convexity of
-    ``(M + x) ** 1.5``, at least ``1.5 sqrt(M + L) q_i`` per unit of distance it is carried, and
-    it is carried at least ``d(0, i)``: ``t = 1.5 k sqrt(M + L)``, ``r_a = q d0``. ``r_ec`` is the
-    room ``c_i - 1``. ``inf`` when the areas have too little room. ``cost``/``room`` are scratch.
+    ``price[i]`` is a lower bound on the energy of one more unit at remaining area ``i`` and
+    ``r_ec[i]`` its room ``c_i - 1``: fill the cheapest first. ``inf`` when the room is too small.
+    ``cost``/``room`` are scratch.
     """
     for i in range(r):
-        c = r_u[i] + r_a[i] * t
+        c = price[i]
         e = r_ec[i]
         j = i
         while j > 0 and cost[j - 1] > c:
@@ -162,6 +203,8 @@ def expand(
     dist: np.ndarray,
     order_d0: np.ndarray,
     hk: np.ndarray,
+    tab: np.ndarray,
+    tab_loads: np.ndarray,
     mass: float,
     k: float,
     limit: float,
@@ -202,7 +245,8 @@ def expand(
     seg_len = np.empty(n + 1)
     seg_q = np.empty(n + 1)
     r_u = np.empty(n)
-    r_a = np.empty(n)
+    r_q = np.empty(n)
+    price = np.empty(n)
     r_ec = np.empty(n, dtype=np.int64)
     cost = np.empty(n)
     room = np.empty(n, dtype=np.int64)
@@ -216,12 +260,13 @@ def expand(
         r = 0
         u_rest = 0.0
         q_rest = 0.0
-        for i in range(n):
+        for idx in range(n):
+            i = order_d0[idx]  # radial order: r_* align with the segments below
             if (rest >> i) & 1:
                 u_rest += u[i]
                 q_rest += q[i]
                 r_u[r] = u[i]
-                r_a[r] = q[i] * d0[i]
+                r_q[r] = 1.5 * k * q[i]
                 r_ec[r] = cap[i] - 1
                 r += 1
         # radial load bound: area i is reached no earlier than d(0, i) along the path, so the
@@ -237,6 +282,15 @@ def expand(
                 q_ahead -= q[i]
                 last = d0[i]
                 nseg += 1
+        # shortest path from the base through the remaining areas (for the slope of ``tab``)
+        plen = 0.0
+        if r > 0:
+            plen = np.inf
+            for i in range(n):
+                if (rest >> i) & 1 and hk[rest, i] < plen:
+                    plen = hk[rest, i]
+        nb = tab_loads.shape[0]
+        l_top = tab_loads[nb - 1]
         u_cap = target - r  # a suffix never needs more units than the target leaves it
         for g in range(stride):
             b = mi * stride + g
@@ -253,6 +307,10 @@ def expand(
                     tail = 0.0
             else:
                 tail = 0.0
+            last_leg = np.inf  # the path through R enters g from some area of R
+            for i in range(n):
+                if (rest >> i) & 1 and dist[i + 1, g + 1] < last_leg:
+                    last_leg = dist[i + 1, g + 1]
             qg = q[g]
             ug = u[g]
             ncand = 0
@@ -286,13 +344,31 @@ def expand(
                             rad = tail * _pow15(mass + l2)
                             for j in range(nseg):
                                 rad += seg_len[j] * _pow15(mass + l2 + seg_q[j])
+                            # the load-path table at the largest tabulated load <= l2, raised
+                            # linearly (convexity) to l2 over the shortest path through R
+                            bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
+                            while bi + 1 < nb and tab_loads[bi + 1] <= l2:
+                                bi += 1
+                            while bi > 0 and tab_loads[bi] > l2:
+                                bi -= 1
+                            lo_b = tab_loads[bi]
+                            path = tab[bi, rest] + 1.5 * np.sqrt(mass + lo_b) * (l2 - lo_b) * plen
+                            path += last_leg * _pow15(mass + l2)
+                            if path > rad:
+                                rad = path
                             lb = e2 + u_rest + k * rad
                             if lb > prune_limit:
                                 break  # grows with s: no larger s can fit either
                             need = target - uu - s - r
                             if need > 0:
-                                t = 1.5 * k * np.sqrt(mass + l2)
-                                ext = extras_bound(need, t, r_u, r_a, r_ec, r, cost, room)
+                                # one more unit at the j-th nearest area is carried through
+                                # segments 0..j, each already carrying its load bound: by
+                                # convexity it costs >= 1.5 sqrt(M + load) q per unit distance
+                                acc = 0.0
+                                for j in range(r):
+                                    acc += seg_len[j] * np.sqrt(mass + l2 + seg_q[j])
+                                    price[j] = r_u[j] + r_q[j] * acc
+                                ext = extras_bound(need, price, r_ec, r, cost, room)
                                 if lb + ext > prune_limit:
                                     continue
                         if ncand >= c_u.shape[0]:
