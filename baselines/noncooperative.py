@@ -95,6 +95,13 @@ def parse_settings(params: Mapping[str, Any], time_limit: float | None) -> Setti
     for flag in ("history", "ortools_cache"):
         if not isinstance(params.get(flag, True), bool):
             raise InputError(f"parameter {flag!r} must be true or false, got {params[flag]!r}")
+    if params.get("max_evaluations") is not None:
+        # the allocation kernels run a fixed number of iterations; a budget they would ignore is
+        # refused rather than silently accepted
+        raise InputError(
+            "parameter 'max_evaluations' is not supported by the noncooperative baselines; "
+            "bound them with 'iterations' (PBIL / ILS) and 'generations' (HA)"
+        )
     if time_limit is not None and (not np.isfinite(time_limit) or time_limit <= 0):
         raise InputError(f"time limit must be a positive number of seconds, got {time_limit}")
     ortools_kw = {_ORTOOLS_KEYS[k]: v for k, v in params.items() if k in _ORTOOLS_KEYS}

@@ -215,6 +215,7 @@ def test_time_limit_caps_the_ortools_guard() -> None:
         {"ortools_first_solution": "MAGIC"},
         {"population": 0},
         {"learning_rate": 1.5},
+        {"max_evaluations": 100},
     ],
 )
 def test_bad_parameters_are_input_errors(params: dict[str, Any]) -> None:
