@@ -226,3 +226,13 @@ def test_bad_parameters_are_input_errors(params: dict[str, Any]) -> None:
 def test_bad_time_limit() -> None:
     with pytest.raises(InputError):
         solve(hand_instance(2), seed=0, time_limit=-1.0)
+
+
+@pytest.mark.parametrize("n_areas", [1, 2, 3])
+def test_tiny_hand_instances(n_areas: int) -> None:
+    # battery 1000 is ample: every area gets its full capacity of 3 on any tour
+    inst = hand_instance(n_areas)
+    for name in BASELINES:
+        r = _run(name, inst)
+        assert sorted(r.tour.tolist()) == list(range(n_areas))
+        assert r.sigma.tolist() == [3] * n_areas
