@@ -107,7 +107,7 @@ def convergence(sc: pd.DataFrame, names: Sequence[str], out_dir: Path) -> list[P
             fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels) or 1),
                        bbox_to_anchor=(0.5, -0.02), frameon=False)  # fmt: skip
         else:
-            fig.text(0.5, 0.5, "no run recorded a history", ha="center")
+            fig.text(0.5, 0.01, "no run recorded a history", ha="center")
         fig.suptitle(f"Mean best-so-far against {kind}")
         fig.tight_layout(rect=(0, 0.06, 1, 0.96))
         written += _save(fig, out_dir, f"convergence_{kind}")
