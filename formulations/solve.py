@@ -39,6 +39,20 @@ from .milp import DEFAULT_TANGENTS, add_tangents, build_model
 OPTIMAL, FEASIBLE, INFEASIBLE, TIME_LIMIT = "optimal", "feasible", "infeasible", "time_limit"
 
 
+#: HiGHS runs one global thread scheduler per process, sized by the first solve; a later solve
+#: asking for another thread count fails with status "unknown" unless the scheduler is reset.
+_scheduler_threads: int | None = None
+
+
+def _use_threads(threads: int) -> None:
+    global _scheduler_threads
+    if _scheduler_threads is not None and _scheduler_threads != threads:
+        import highspy
+
+        highspy.Highs.resetGlobalScheduler(True)
+    _scheduler_threads = threads
+
+
 class SolverError(RuntimeError):
     """HiGHS failed (error status, unusable solution): a failure, never a result."""
 
@@ -191,6 +205,7 @@ def solve_milp(
         return outcome(OPTIMAL, best, 0, 0, 0.0)
 
     model = build_model(inst, tangents)
+    _use_threads(int(threads))
     opt = Highs()
     opt.config.load_solution = False
     opt.config.stream_solver = False
