@@ -325,9 +325,11 @@ def solve_labelling(
         The best plan and ``stats``: ``status`` (``optimal``, ``infeasible``, ``time_limit``,
         ``memory_limit``), ``upper_bound``, ``lower_bound``, ``gap``,
         ``target_proved_infeasible``, ``labels`` (created: passed the bound, summed over
-        rounds), ``labels_kept``, ``bound``, ``rounds``, ``peak_memory_mb``.
+        rounds), ``labels_kept``, ``bound``, ``rounds``, ``peak_memory_mb`` (labels and tables
+        held), ``cpu_s`` (process CPU time, all threads: the machine is shared).
     """
     start = time.perf_counter()
+    cpu_start = time.process_time()
     n = inst.n
     if n > MAX_AREAS:
         raise InputError(f"labelling: at most {MAX_AREAS} restorable areas, got {n}")
@@ -402,6 +404,7 @@ def solve_labelling(
         labels_kept=kept,
         rounds=rounds,
         peak_memory_mb=round(peak / 2**20, 1),
+        cpu_s=round(time.process_time() - cpu_start, 3),
     )
     return Result(
         tour=None if best is None else best[0],

@@ -250,6 +250,7 @@ def expand(
     r_ec = np.empty(n, dtype=np.int64)
     cost = np.empty(n)
     room = np.empty(n, dtype=np.int64)
+    ext_floor = np.empty(1024)
     d0 = dist[0, 1:]
     count = 0
     created = 0
@@ -292,6 +293,29 @@ def expand(
         nb = tab_loads.shape[0]
         l_top = tab_loads[nb - 1]
         u_cap = target - r  # a suffix never needs more units than the target leaves it
+        # a cheap floor of the extras part for the whole mask: every suffix of ``mask`` carries
+        # at least q(mask), so prices at that load are below the prices of any label here
+        q_mask = 0.0
+        for i in range(n):
+            if (mask >> i) & 1:
+                q_mask += q[i]
+        room_total = 0
+        acc = 0.0
+        for j in range(r):
+            acc += seg_len[j] * np.sqrt(mass + q_mask + seg_q[j])
+            price[j] = r_u[j] + r_q[j] * acc
+            room_total += r_ec[j]
+        if ext_floor.shape[0] < room_total + 1:
+            ext_floor = np.empty(2 * room_total + 1)
+        for need in range(room_total + 1):
+            ext_floor[need] = 0.0
+        # fill by increasing price: ext_floor[need] = cheapest ``need`` extras
+        extras_bound(0, price, r_ec, r, cost, room)  # sorts into cost/room
+        c = 1
+        for j in range(r):
+            for _t in range(room[j]):
+                ext_floor[c] = ext_floor[c - 1] + cost[j]
+                c += 1
         for g in range(stride):
             b = mi * stride + g
             off[b] = count
@@ -341,9 +365,6 @@ def expand(
                             if uu + s < target:
                                 continue
                         else:
-                            rad = tail * _pow15(mass + l2)
-                            for j in range(nseg):
-                                rad += seg_len[j] * _pow15(mass + l2 + seg_q[j])
                             # the load-path table at the largest tabulated load <= l2, raised
                             # linearly (convexity) to l2 over the shortest path through R
                             bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
@@ -354,12 +375,21 @@ def expand(
                             lo_b = tab_loads[bi]
                             path = tab[bi, rest] + 1.5 * np.sqrt(mass + lo_b) * (l2 - lo_b) * plen
                             path += last_leg * _pow15(mass + l2)
-                            if path > rad:
-                                rad = path
-                            lb = e2 + u_rest + k * rad
+                            lb = e2 + u_rest + k * path
                             if lb > prune_limit:
                                 break  # grows with s: no larger s can fit either
+                            rad = tail * _pow15(mass + l2)
+                            for j in range(nseg):
+                                rad += seg_len[j] * _pow15(mass + l2 + seg_q[j])
+                            if rad > path:
+                                lb = e2 + u_rest + k * rad
+                                if lb > prune_limit:
+                                    break
                             need = target - uu - s - r
+                            if need > room_total:
+                                continue
+                            if need > 0 and lb + ext_floor[need] > prune_limit:
+                                continue
                             if need > 0:
                                 # one more unit at the j-th nearest area is carried through
                                 # segments 0..j, each already carrying its load bound: by

@@ -109,6 +109,7 @@ def prove(inst: Instance, time_limit: float | None, threads: int) -> dict[str, A
         "upper_bound": st["upper_bound"],
         "gap": st["gap"],
         "seconds": round(res.runtime_s, 3),
+        "cpu_s": st["cpu_s"],
         "tour": "" if res.tour is None else " ".join(map(str, inst.tour_to_ids(res.tour))),
         "sigma": "" if res.sigma is None else " ".join(map(str, map(int, res.sigma))),
         "passes": st["rounds"],
@@ -186,7 +187,7 @@ def run(out_dir: Path, quick: bool = False) -> None:
         f"{proved} of {len(df)} proven optimal; total proof time {df['seconds'].sum():.1f} s, "
         f"longest {df['seconds'].max():.1f} s (wall clock, shared 2-core machine, 1 thread).",
         "",
-        df[["instance", "status", "restored", "upper_bound", "seconds", "labels",
+        df[["instance", "status", "restored", "upper_bound", "seconds", "cpu_s", "labels",
             "labels_kept", "peak_memory_mb", "incumbent", "incumbent_seconds"]].to_markdown(
             index=False),
         "",
