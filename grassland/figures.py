@@ -27,6 +27,16 @@ from . import reports  # noqa: E402
 from .instance import Instance  # noqa: E402
 
 
+def _style(name: str, names: Sequence[str]) -> dict[str, Any]:
+    """A distinct colour per algorithm; solid for cooperative, dashed for the others."""
+    from . import algorithms
+
+    order = reports.ordered(names)
+    colour = plt.get_cmap("tab20")(order.index(name) % 20) if name in order else "k"
+    kind = algorithms.REGISTRY[name].kind if name in algorithms.REGISTRY else ""
+    return {"color": colour, "ls": "-" if kind == "cooperative" else "--"}
+
+
 def _save(fig: Any, out_dir: Path, stem: str) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
@@ -94,7 +104,7 @@ def convergence(sc: pd.DataFrame, names: Sequence[str], out_dir: Path) -> list[P
                 else:
                     x, y = mean_curve_evaluations(hs)
                 if len(y):
-                    ax.plot(x, y, label=reports.label(a), lw=1.3)
+                    ax.plot(x, y, label=reports.label(a), lw=1.3, **_style(a, names))
                     drawn = True
             ax.set_title(f"{side}x{side}")
             ax.set_xlabel(kind)
@@ -169,7 +179,7 @@ def performance_profile(g: pd.DataFrame, names: Sequence[str], out_dir: Path) ->
             continue
         vals = np.sort(per.loc[a].to_numpy())
         share = np.searchsorted(vals, x + 1e-9, side="right") / len(vals)
-        ax.step(x, share, where="post", label=reports.label(a))
+        ax.step(x, share, where="post", label=reports.label(a), **_style(a, names))
     ax.set_xlabel("mean gap to the reference (%)")
     ax.set_ylabel("share of instances within x %")
     ax.set_ylim(0, 1.02)
