@@ -189,6 +189,28 @@ def extras_bound(
     return np.inf
 
 
+@numba.njit(cache=True)
+def extras_fill(
+    need: int, price: np.ndarray, r_ec: np.ndarray, r: int, take: np.ndarray
+) -> None:
+    """The cheapest-first fill of :func:`extras_bound` per area: ``take[i]`` extras at ``i``."""
+    for i in range(r):
+        take[i] = 0
+    left = need
+    while left > 0:
+        best = -1
+        for i in range(r):
+            if take[i] < r_ec[i] and (best < 0 or price[i] < price[best]):
+                best = i
+        if best < 0:
+            return
+        t = r_ec[best] - take[best]
+        if t > left:
+            t = left
+        take[best] += t
+        left -= t
+
+
 @numba.njit(cache=True, nogil=True)
 def expand(
     masks: np.ndarray,
@@ -246,6 +268,9 @@ def expand(
     seg_q = np.empty(n + 1)
     r_u = np.empty(n)
     r_q = np.empty(n)
+    r_qq = np.empty(n)
+    xh = np.empty(n)
+    take = np.empty(n, dtype=np.int64)
     price = np.empty(n)
     r_ec = np.empty(n, dtype=np.int64)
     cost = np.empty(n)
@@ -268,6 +293,7 @@ def expand(
                 q_rest += q[i]
                 r_u[r] = u[i]
                 r_q[r] = 1.5 * k * q[i]
+                r_qq[r] = q[i]
                 r_ec[r] = cap[i] - 1
                 r += 1
         # radial load bound: area i is reached no earlier than d(0, i) along the path, so the
@@ -400,6 +426,25 @@ def expand(
                                     price[j] = r_u[j] + r_q[j] * acc
                                 ext = extras_bound(need, price, r_ec, r, cost, room)
                                 if lb + ext > prune_limit:
+                                    continue
+                                # second chance: tangents at the load the cheapest fill puts on
+                                # each segment (any tangent of a convex function lies below it)
+                                extras_fill(need, price, r_ec, r, take)
+                                x_hat = 0.0
+                                for j in range(r - 1, -1, -1):
+                                    x_hat += take[j] * r_qq[j]
+                                    xh[j] = x_hat
+                                base2 = tail * _pow15(mass + l2)
+                                acc = 0.0
+                                for j in range(r):
+                                    z = mass + l2 + seg_q[j] + xh[j]
+                                    sz = np.sqrt(z)
+                                    base2 += seg_len[j] * (z * sz - 1.5 * sz * xh[j])
+                                    acc += seg_len[j] * sz
+                                    price[j] = r_u[j] + r_q[j] * acc
+                                lb2 = e2 + u_rest + k * base2
+                                lb2 += extras_bound(need, price, r_ec, r, cost, room)
+                                if lb2 > prune_limit:
                                     continue
                         if ncand >= c_u.shape[0]:
                             c_u = _grow_i32(c_u, ncand + 1)
