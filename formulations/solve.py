@@ -37,6 +37,8 @@ from .milp import DEFAULT_TANGENTS, add_tangents, build_model
 
 #: Statuses of an exact run (SPEC section 4).
 OPTIMAL, FEASIBLE, INFEASIBLE, TIME_LIMIT = "optimal", "feasible", "infeasible", "time_limit"
+#: Only when ``max_passes`` runs out before any feasible plan is found (nothing proven).
+UNKNOWN = "unknown"
 
 
 #: HiGHS runs one global thread scheduler per process, sized by the first solve; a later solve
@@ -224,10 +226,12 @@ def solve_milp(
         if best_tour is not None and best >= ub0:
             return outcome(OPTIMAL, best, passes, added, milp_s)
         if passes >= max_passes:
-            return outcome(FEASIBLE if best_tour else INFEASIBLE, ub0, passes, added, milp_s)
+            # budget of passes spent: a plan without proof, or nothing proven at all
+            status = FEASIBLE if best_tour is not None else UNKNOWN
+            return outcome(status, ub0, passes, added, milp_s)
         time_left = None if deadline is None else deadline - time.perf_counter()
         if time_left is not None and time_left <= 0:
-            return outcome(TIME_LIMIT, max(best, ub0) if best_tour else ub0, passes, added, milp_s)
+            return outcome(TIME_LIMIT, ub0, passes, added, milp_s)
         model.min_restored.set_value(max(best + 1, inst.n))
         t0 = time.perf_counter()
         kind, res = _run(opt, model, time_left)
@@ -245,7 +249,7 @@ def solve_milp(
             ub0 = min(ub0, max(best, math.floor(bound + 1e-6)))
         entry["bound"] = bound
         if res.best_feasible_objective is None:  # time limit without a MILP solution
-            return outcome(TIME_LIMIT, ub0 if best_tour else ub0, passes, added, milp_s)
+            return outcome(TIME_LIMIT, ub0, passes, added, milp_s)
         tour = _tour_from_x(model, inst.n)
         sigma = _sigma_of(model, tour)
         ev = evaluate(inst, tour, sigma)
