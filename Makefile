@@ -33,7 +33,7 @@ exact: $(STAMP)
 	$(BIN)/grassland exact-set --set small --n $(N) --time-limit $(TIME_LIMIT) --out-dir results/exact
 
 compare: $(STAMP)
-	$(BIN)/grassland compare --set $(SET) --runs $(RUNS) $(if $(ALGORITHMS),--algorithms $(ALGORITHMS),) --out-dir results
+	$(BIN)/grassland compare --set $(SET) $(if $(filter command line,$(origin N)),--n $(N),) --runs $(RUNS) $(if $(ALGORITHMS),--algorithms $(ALGORITHMS),) --out-dir results
 
 bench: $(STAMP)
 	$(BIN)/python -m grassland.bench --out-dir results/bench
