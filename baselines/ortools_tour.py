@@ -54,7 +54,7 @@ class OrToolsParams:
     The paper (section 5.1.2) names OR-Tools but none of its settings.
     """
 
-    solution_limit: int | None = 1000  # counted stop; ~1.5 s at N = 15 on one core
+    solution_limit: int | None = 500  # counted stop; ~0.75 s at N = 15 on an idle core
     time_limit: float = 10.0  # seconds; a guard against a runaway search
     scale: int = 10_000  # integer cost = round(distance * scale)
     first_solution: str = "PATH_CHEAPEST_ARC"
