@@ -100,7 +100,8 @@ def test_scip_nonlinear_agrees_with_milp(kind: str, spec: object) -> None:
     if kind == "file":
         inst = read_instance(INSTANCES / f"{spec}.json")
     else:
-        seed, n, side = spec  # type: ignore[misc]
+        assert isinstance(spec, tuple)
+        seed, n, side = (int(v) for v in spec)
         inst = random_instance(seed, n, side, seed_capacity=seed == 2)
     value, tour, sigma = scip_optimum(inst)
     res = exact.solve(inst, seed=0)
