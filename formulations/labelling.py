@@ -100,14 +100,15 @@ class _Data:
     seed_cap: float
 
 
-def _data(inst: Instance, breakpoints: int = 24) -> _Data:
+def _data(inst: Instance, threads: int = 1) -> _Data:
     n = inst.n
     dist = np.ascontiguousarray(inst.dist, dtype=float)
     q = np.ascontiguousarray(inst.q, dtype=float)
     cap = np.ascontiguousarray(inst.cap, dtype=np.int64)
     top = float((q * cap).sum())  # no suffix carries more
+    breakpoints = 24 if n <= 16 else 8  # each row costs O(2^n n^2)
     tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
-    tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads)
+    tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)
     return _Data(
         n=n,
         q=np.ascontiguousarray(inst.q, dtype=float),
@@ -355,7 +356,7 @@ def solve_labelling(
             best, best_units = (tour, sigma), units
     stats["incumbent_restored"] = best_units if best is not None else None
     stats["incumbent_rejected"] = rejected
-    data = _data(inst)
+    data = _data(inst, threads)
     target = max(best_units + 1, n)
     created = kept = rounds = 0
     peak = 0

@@ -43,18 +43,16 @@ def held_karp(dist: np.ndarray, n: int) -> np.ndarray:
     return hk
 
 
-@numba.njit(cache=True)
-def load_path_tables(
-    dist: np.ndarray, q: np.ndarray, n: int, mass: float, loads: np.ndarray
-) -> np.ndarray:
-    """``tab[b, R]``: least ``sum_legs d (M + loads[b] + seeds of R still ahead)^1.5``.
+@numba.njit(cache=True, nogil=True)
+def load_path_table(
+    dist: np.ndarray, q: np.ndarray, n: int, mass: float, load: float, out: np.ndarray
+) -> None:
+    """``out[R]``: least ``sum_legs d (M + load + seeds of R still ahead)^1.5``.
 
     Over every path from the base through exactly the areas ``R`` with one unit each (the leg
-    on to the suffix is not included). ``O(len(loads) 2^n n^2)``.
+    on to the suffix is not included). ``O(2^n n^2)``.
     """
     full = 1 << n
-    nb = loads.shape[0]
-    tab = np.zeros((nb, full))
     qs = np.zeros(full)
     for z in range(1, full):
         low = z & -z
@@ -63,27 +61,47 @@ def load_path_tables(
             i += 1
         qs[z] = qs[z ^ low] + q[i]
     go = np.zeros((full, n))  # go[Z, j]: from area j (not in Z) through all of Z
-    for b in range(nb):
-        lb = mass + loads[b]
-        for z in range(1, full):
-            pz = (lb + qs[z]) * np.sqrt(lb + qs[z])
-            for j in range(n):
-                if (z >> j) & 1:
-                    continue
-                best = np.inf
-                for h in range(n):
-                    if (z >> h) & 1:
-                        v = dist[j + 1, h + 1] * pz + go[z ^ (1 << h), h]
-                        if v < best:
-                            best = v
-                go[z, j] = best
+    lb = mass + load
+    out[0] = 0.0
+    for z in range(1, full):
+        pz = (lb + qs[z]) * np.sqrt(lb + qs[z])
+        for j in range(n):
+            if (z >> j) & 1:
+                continue
             best = np.inf
             for h in range(n):
                 if (z >> h) & 1:
-                    v = dist[0, h + 1] * pz + go[z ^ (1 << h), h]
+                    v = dist[j + 1, h + 1] * pz + go[z ^ (1 << h), h]
                     if v < best:
                         best = v
-            tab[b, z] = best
+            go[z, j] = best
+        best = np.inf
+        for h in range(n):
+            if (z >> h) & 1:
+                v = dist[0, h + 1] * pz + go[z ^ (1 << h), h]
+                if v < best:
+                    best = v
+        out[z] = best
+
+
+def load_path_tables(
+    dist: np.ndarray, q: np.ndarray, n: int, mass: float, loads: np.ndarray, threads: int = 1
+) -> np.ndarray:
+    """:func:`load_path_table` for every load of ``loads`` (rows), on ``threads`` threads."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    tab = np.zeros((loads.shape[0], 1 << n))
+    if threads <= 1:
+        for b in range(loads.shape[0]):
+            load_path_table(dist, q, n, mass, float(loads[b]), tab[b])
+        return tab
+    with ThreadPoolExecutor(threads) as pool:
+        futures = [
+            pool.submit(load_path_table, dist, q, n, mass, float(loads[b]), tab[b])
+            for b in range(loads.shape[0])
+        ]
+        for f in futures:
+            f.result()
     return tab
 
 
