@@ -105,7 +105,9 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
     dist = np.ascontiguousarray(inst.dist, dtype=float)
     q = np.ascontiguousarray(inst.q, dtype=float)
     cap = np.ascontiguousarray(inst.cap, dtype=np.int64)
-    top = float((q * cap).sum())  # no suffix carries more
+    top = float((q * cap).sum())  # no suffix carries more, nor more than the battery can sow
+    if inst.seeding.eta > 0:
+        top = min(top, inst.energy_limit / inst.seeding.eta)
     breakpoints = 24 if n <= 16 else 8  # each row costs O(2^n n^2)
     tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
     tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)

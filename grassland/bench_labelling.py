@@ -228,6 +228,36 @@ def milp_crosscheck(out_path: Path, sizes: tuple[int, ...], time_limit: float) -
     return pd.DataFrame(rows)
 
 
+def reference_crosscheck(exact_dir: Path, out_path: Path) -> pd.DataFrame:
+    """Labelling against the committed MILP references ``exact_dir/n*.csv`` (``make exact``)."""
+    from grassland.formulations.labelling import solve_labelling
+
+    rows = []
+    for path in sorted(exact_dir.glob("n*.csv")):
+        ref = pd.read_csv(path)
+        for rec in ref.itertuples():
+            inst = read_instance(ROOT / "instances" / f"{rec.instance}.json")
+            lab = solve_labelling(inst, None)
+            ev = evaluate(inst, lab.tour, lab.sigma) if lab.tour is not None else None
+            rows.append({
+                "instance": rec.instance,
+                "reference_file": path.name,
+                "reference_status": rec.status,
+                "reference_restored": rec.restored,
+                "reference_upper_bound": rec.upper_bound,
+                "labelling_status": lab.stats["status"],
+                "labelling_optimum": lab.stats["upper_bound"],
+                "labelling_seconds": round(lab.runtime_s, 3),
+                "labels": lab.stats["labels"],
+                "plan_feasible": bool(ev is not None and ev.feasible),
+                "agree": rec.status == "optimal" and lab.stats["status"] == "optimal"
+                and int(rec.restored) == lab.stats["upper_bound"],
+            })
+    df = pd.DataFrame(rows)
+    _write(df, out_path)
+    return df
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m grassland.bench_labelling")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -240,6 +270,11 @@ def main(argv: list[str] | None = None) -> int:
     m.add_argument("--sizes", default="5,6,7,8")
     m.add_argument("--time-limit", type=float, default=120.0)
     m.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "labelling_vs_milp.csv")
+    c = sub.add_parser("crosscheck")
+    c.add_argument("--exact-dir", type=Path, default=ROOT / "results" / "exact")
+    c.add_argument(
+        "--out", type=Path, default=ROOT / "results" / "bench" / "labelling_vs_references.csv"
+    )
     b = sub.add_parser("bench")
     b.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     b.add_argument("--quick", action="store_true")
@@ -248,6 +283,10 @@ def main(argv: list[str] | None = None) -> int:
         references(args.set, args.exact_dir, args.time_limit, args.threads)
     elif args.cmd == "milp":
         milp_crosscheck(args.out, tuple(int(v) for v in args.sizes.split(",")), args.time_limit)
+    elif args.cmd == "crosscheck":
+        df = reference_crosscheck(args.exact_dir, args.out)
+        print(f"{int(df['agree'].sum())} of {len(df)} agree; plans feasible: "
+              f"{int(df['plan_feasible'].sum())}")
     else:
         run(args.out_dir, args.quick)
     return 0
