@@ -381,7 +381,13 @@ def solve_labelling(
                         f"{inst.name}; this is a bug"
                     )
                 best, best_units = (res.tour, res.sigma), units
-                target = units + 1
+                # the found tour may take more units than the target asked for
+                alloc = exact_allocation(inst, res.tour)
+                if alloc.sigma is not None:
+                    more = _check_plan(inst, res.tour, alloc.sigma)
+                    if more is not None and more > best_units:
+                        best, best_units = (res.tour, alloc.sigma), more
+                target = best_units + 1
                 continue
             if res.status == "proved":
                 stats["target_proved_infeasible"] = target
