@@ -258,6 +258,44 @@ def reference_crosscheck(exact_dir: Path, out_path: Path) -> pd.DataFrame:
     return df
 
 
+def unseen_crosscheck(
+    out_path: Path, sides: tuple[int, ...], seeds: tuple[int, ...], n: int, time_limit: float
+) -> pd.DataFrame:
+    """Fresh instances (seeds outside the shipped sets): labelling optimum inside MILP bounds."""
+    from grassland.formulations.labelling import solve_labelling
+    from grassland.formulations.solve import solve_milp
+
+    from .generator import generate
+
+    rows = []
+    for side in sides:
+        for seed in seeds:
+            inst = generate(side, n, seed, "unseen")
+            plan, source, _t = incumbent_for(inst)
+            lab = solve_labelling(inst, plan)
+            t0 = time.perf_counter()
+            milp = solve_milp(inst, None, time_limit=time_limit)
+            m_seconds = time.perf_counter() - t0
+            opt = lab.stats["upper_bound"]
+            upper = milp.upper_bound
+            inside = milp.restored <= opt and (upper is None or opt <= upper)
+            rows.append({
+                "instance": inst.name,
+                "labelling_status": lab.stats["status"],
+                "labelling_optimum": opt,
+                "labelling_seconds": round(lab.runtime_s, 3),
+                "milp_status": milp.status,
+                "milp_restored": milp.restored,
+                "milp_upper_bound": milp.upper_bound,
+                "milp_seconds": round(m_seconds, 3),
+                "consistent": inside,
+                "agree": milp.status == "optimal" and milp.restored == opt,
+            })
+            print(rows[-1], flush=True)
+            _write(pd.DataFrame(rows), out_path)
+    return pd.DataFrame(rows)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m grassland.bench_labelling")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -275,6 +313,14 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument(
         "--out", type=Path, default=ROOT / "results" / "bench" / "labelling_vs_references.csv"
     )
+    u = sub.add_parser("unseen")
+    u.add_argument("--sides", default="500,600")
+    u.add_argument("--seeds", default="101,102")
+    u.add_argument("--n", type=int, default=15)
+    u.add_argument("--time-limit", type=float, default=300.0)
+    u.add_argument(
+        "--out", type=Path, default=ROOT / "results" / "bench" / "labelling_unseen.csv"
+    )
     b = sub.add_parser("bench")
     b.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     b.add_argument("--quick", action="store_true")
@@ -283,6 +329,14 @@ def main(argv: list[str] | None = None) -> int:
         references(args.set, args.exact_dir, args.time_limit, args.threads)
     elif args.cmd == "milp":
         milp_crosscheck(args.out, tuple(int(v) for v in args.sizes.split(",")), args.time_limit)
+    elif args.cmd == "unseen":
+        unseen_crosscheck(
+            args.out,
+            tuple(int(v) for v in args.sides.split(",")),
+            tuple(int(v) for v in args.seeds.split(",")),
+            args.n,
+            args.time_limit,
+        )
     elif args.cmd == "crosscheck":
         df = reference_crosscheck(args.exact_dir, args.out)
         print(f"{int(df['agree'].sum())} of {len(df)} agree; plans feasible: "
