@@ -287,3 +287,25 @@ def test_committed_references_match_brute_force(n: int) -> None:
     for row in rows.itertuples():
         inst = read_instance(INSTANCES / f"{row.instance}.json")
         assert brute_force(inst).restored == row.restored, row.instance
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_tiny_instances(n: int) -> None:
+    inst = random_instance(60 + n, n, 700)
+    res = exact.solve(inst, seed=0, incumbent="none")
+    check_result(inst, res)
+    assert res.stats["status"] == "optimal"
+    assert res.stats["upper_bound"] == brute_force(inst).restored
+
+
+def test_skipped_areas_are_not_in_the_model() -> None:
+    inst = generate(700, 6, 5)
+    areas = list(inst.areas)
+    areas[2] = dataclasses.replace(areas[2], degradation=0.95)
+    areas[4] = dataclasses.replace(areas[4], degradation=0.1)
+    inst = inst.replace(areas=tuple(areas))
+    assert inst.n == 4
+    res = exact.solve(inst, seed=0)
+    check_result(inst, res)
+    assert res.tour is not None and sorted(inst.tour_to_ids(res.tour)) == [1, 2, 4, 6]
+    assert res.stats["upper_bound"] == brute_force(inst).restored
