@@ -26,7 +26,7 @@ import pandas as pd
 
 from . import algorithms
 from .allocation import exact_allocation, greedy_allocation
-from .evaluator import evaluate, tour_legs
+from .evaluator import evaluate
 from .instance import Instance, read_instance
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -228,7 +228,6 @@ def bench_allocation(out_dir: Path, quick: bool) -> dict[str, int]:
             counts["equal"] += int(diff == 0)
             counts["exact_better"] += int(diff > 0)
             counts["max_diff"] = max(counts["max_diff"], diff)
-    _ = tour_legs  # (kept for readers: the leg layout the kernels use)
     (out_dir / "heuristics_allocation.md").write_text(
         "# Greedy vs exact allocation on random tours (paper set, N = 15)\n\n"
         + "\n".join(f"- {k}: {v}" for k, v in counts.items()) + "\n"
@@ -236,19 +235,62 @@ def bench_allocation(out_dir: Path, quick: bool) -> dict[str, int]:
     return counts
 
 
+def bench_paper(out_dir: Path, quick: bool) -> pd.DataFrame:
+    """CHAPBILM and coop-dp on the 30 paper instances against results/exact/paper.csv."""
+    ref = ROOT / "results" / "exact" / "paper.csv"
+    if not ref.exists():
+        return pd.DataFrame()
+    df_ref = pd.read_csv(ref)
+    proven = df_ref[df_ref.status == "optimal"]
+    optima = {str(r.instance): int(r.restored) for r in proven.itertuples()}
+    names = sorted(optima)[::10] if quick else sorted(optima)
+    seeds = range(1) if quick else range(3)
+    rows = []
+    for name in names:
+        inst = read_instance(INSTANCES / f"{name}.json")
+        for alg in ("chapbilm", "coop-dp"):
+            for seed in seeds:
+                res = algorithms.run(alg, inst, seed=seed)
+                ok = res.tour is not None and res.sigma is not None
+                ev = evaluate(inst, res.tour, res.sigma) if ok else None  # type: ignore[arg-type]
+                got = ev.restored if ev is not None and ev.feasible else 0
+                rows.append({
+                    "instance": name, "algorithm": alg, "seed": seed, "restored": got,
+                    "optimum": optima[name], "gap_pct": 100.0 * (optima[name] - got) / optima[name],
+                    "runtime_s": res.runtime_s,
+                })
+    df = pd.DataFrame(rows)
+    df.to_csv(out_dir / "heuristics_paper.csv", index=False)
+    summary = df.groupby("algorithm").agg(
+        runs=("gap_pct", "size"), mean_gap_pct=("gap_pct", "mean"),
+        worst_gap_pct=("gap_pct", "max"), optimal_runs=("gap_pct", lambda g: int((g == 0).sum())),
+        mean_runtime_s=("runtime_s", "mean"),
+    ).reset_index()
+    best = df.groupby(["instance", "algorithm"]).restored.max().unstack()
+    wins = int((best["coop-dp"] >= best["chapbilm"]).sum())
+    (out_dir / "heuristics_paper.md").write_text(
+        "# CHAPBILM and coop-dp on the paper set (N = 15) against proven optima\n\n"
+        f"{len(names)} instances x {len(seeds)} seeds, default parameters; optima from "
+        "results/exact/paper.csv.\n\n" + _table(summary) + "\n\n"
+        f"coop-dp's best run matched or beat CHAPBILM's best on {wins} of {len(best)} instances.\n"
+    )
+    return summary
+
+
 def run(out_dir: Path, quick: bool = False) -> None:
-    """Write the speed, quality and allocation benchmarks into ``out_dir``."""
+    """Write the speed, allocation, quality (N = 8) and paper-set benchmarks into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     bench_speed(out_dir, quick)
     bench_allocation(out_dir, quick)
     bench_quality(out_dir, quick)
+    bench_paper(out_dir, quick)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--only", choices=("speed", "quality", "allocation"))
+    ap.add_argument("--only", choices=("speed", "quality", "allocation", "paper"))
     args = ap.parse_args()
     args.out_dir.mkdir(parents=True, exist_ok=True)
     if args.only == "speed":
@@ -257,6 +299,8 @@ def main() -> None:
         print(bench_quality(args.out_dir, args.quick))
     elif args.only == "allocation":
         print(bench_allocation(args.out_dir, args.quick))
+    elif args.only == "paper":
+        print(bench_paper(args.out_dir, args.quick))
     else:
         run(args.out_dir, args.quick)
 

@@ -129,3 +129,13 @@ def test_cli_solve_writes_a_verified_plan(alg: str, tmp_path, capsys) -> None:  
     assert data["feasible"] is True and data["algorithm"] == alg
     assert main(["verify", str(inst_path), str(out)]) == 0
     assert main(args + ["--param", "nonsense=1"]) == 2
+
+
+def test_threads_do_not_change_the_result() -> None:
+    inst = read_instance(INSTANCES / "small-s900-n8-i4.json")
+    one = algorithms.run("chapbilm", inst, seed=5, params=SMALL)
+    two = algorithms.run("chapbilm", inst, seed=5, params={**SMALL, "threads": 2})
+    assert one.tour is not None and two.tour is not None
+    assert one.tour.tolist() == two.tour.tolist()
+    assert one.history is not None and two.history is not None
+    assert one.history.to_dict() == two.history.to_dict()
