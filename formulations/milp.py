@@ -92,6 +92,7 @@ def build_model(
     breakpoints: int | Sequence[float] | Mapping[Arc, Sequence[float]] = DEFAULT_TANGENTS,
     *,
     min_restored: int | None = None,
+    sigma_link: bool = False,
 ) -> pyo.ConcreteModel:
     """The MILP relaxation of Eq. (12) with tangent under-estimators of the flight power.
 
@@ -106,6 +107,9 @@ def build_model(
         Initial value of the mutable parameter ``min_restored`` in the incumbent cut
         ``sum sigma >= min_restored`` (default ``n``, i.e. no cut). A solver sets it to
         ``best + 1`` so that the rest of the search is a proof.
+    sigma_link
+        Add ``f_ij >= q_j sigma_j - q_j c_j (1 - x_ij)`` (a flown arc into ``j`` carries at least
+        what ``j`` sows); valid, and implied by Eq. (12d) for integer ``x``.
 
     Returns
     -------
@@ -228,6 +232,12 @@ def build_model(
     m.end = pyo.Constraint(
         expr=sum(m.x[i, 0] for i in m.V) == 1, doc="Eq. (12g): the tour returns to the base once"
     )
+    if sigma_link:
+        m.sigma_link = pyo.Constraint(
+            m.AL,
+            rule=lambda m, i, j: m.f[i, j] >= q[j] * m.sigma[j] - q[j] * cap[j] * (1 - m.x[i, j]),
+            doc="Eq. (12d)-(12e), per arc: a flown arc into j carries at least q_j sigma_j",
+        )
     pairs = [(i, j) for i in areas for j in areas if i < j]
     m.P = pyo.Set(initialize=pairs, dimen=2, doc="unordered pairs of areas")
     m.one_way = pyo.Constraint(

@@ -159,6 +159,7 @@ def solve_milp(
     oa_scope: str = "load",
     max_passes: int = 1000,
     highs_options: dict[str, Any] | None = None,
+    sigma_link: bool = False,
 ) -> ExactOutcome:
     """Proven optimum of Eq. (12) by MILP + outer approximation (see the module docstring).
 
@@ -206,7 +207,7 @@ def solve_milp(
     if best_tour is not None and best >= ub0:
         return outcome(OPTIMAL, best, 0, 0, 0.0)
 
-    model = build_model(inst, tangents)
+    model = build_model(inst, tangents, sigma_link=sigma_link)
     _use_threads(int(threads))
     opt = Highs()
     opt.config.load_solution = False

@@ -181,3 +181,10 @@ def test_load_bound_holds_for_feasible_plans() -> None:
         assert alloc.sigma is not None
         tour = nearest_neighbour_tour(inst)
         assert float(inst.q[tour] @ alloc.sigma) <= load_bound(inst)
+
+
+def test_sigma_link_adds_one_row_per_load_arc() -> None:
+    inst = generate(800, 5, 2)
+    a = build_model_size_report(build_model(inst, 4)).activated.constraints
+    b = build_model_size_report(build_model(inst, 4, sigma_link=True)).activated.constraints
+    assert b == a + inst.n**2
