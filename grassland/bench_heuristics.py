@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import statistics
 import time
 from pathlib import Path
@@ -155,7 +156,7 @@ def bench_speed(out_dir: Path, quick: bool) -> pd.DataFrame:
             med = statistics.median(times)
             rows.append({
                 "instance": name, "algorithm": alg, "runs": runs,
-                "params": "paper" if not p else str(p),
+                "params": "defaults" if alg == "coop-dp" else ("paper" if not p else str(p)),
                 "median_s": med, "min_s": min(times), "max_s": max(times),
                 "evaluations": int(statistics.median(evals)),
                 "evaluations_per_s": statistics.median(evals) / med,
@@ -166,7 +167,10 @@ def bench_speed(out_dir: Path, quick: bool) -> pd.DataFrame:
     note = (
         "Evaluations: one per plan energy computed (a PBIL sample that breaks the battery and is "
         "pulled back to feasibility costs two; each MRELS/ILS candidate unit costs one); coop-dp "
-        "counts tours scored by the greedy allocation.\n"
+        "counts tours scored by the greedy allocation. At the paper's parameters a cooperative "
+        "run allocates 1 + 91 x 36 tours; CHAPBILM draws 91 x 36 x 10 x 80 = 2.62 M PBIL samples. "
+        f"Machine: {os.cpu_count()} cores shared, load average {os.getloadavg()[0]:.1f} at the "
+        "end of the measurement; single thread (threads = 1).\n"
     )
     (out_dir / "heuristics_speed.md").write_text(
         "# Heuristics: runtime per run\n\n" + note + "\n" + _table(df) + "\n"
