@@ -80,10 +80,21 @@ def summary(times: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def run(out_dir: Path, quick: bool = False) -> None:
-    """Measure and write the tables (see the module docstring)."""
+def run(
+    out_dir: Path,
+    quick: bool = False,
+    *,
+    sizes: tuple[int, ...] | None = None,
+    paper: bool = True,
+) -> None:
+    """Measure and write the tables (see the module docstring).
+
+    ``quick``: N = 6 and 8 only, one instance per scenario, 60 s limit, no paper set.
+    ``sizes`` / ``paper`` narrow a full run (e.g. ``paper=False`` skips the ~2.5 h paper set).
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
-    sizes = SIZES[:2] if quick else SIZES
+    if sizes is None:
+        sizes = SIZES[:2] if quick else SIZES
     limit = 60.0 if quick else 600.0
     rows = []
     for n in sizes:
@@ -100,14 +111,14 @@ def run(out_dir: Path, quick: bool = False) -> None:
         + summ.to_markdown(index=False)
         + "\n"
     )
-    if quick:
+    if quick or not paper:
         return
-    paper = pd.DataFrame([_row(inst, PAPER_LIMIT) for inst in _instances("paper", 15, False)])
-    paper.to_csv(out_dir / "exact_paper.csv", index=False)
-    optimal = int((paper["status"] == "optimal").sum())
-    gaps = paper["gap"].dropna()
+    table = pd.DataFrame([_row(inst, PAPER_LIMIT) for inst in _instances("paper", 15, False)])
+    table.to_csv(out_dir / "exact_paper.csv", index=False)
+    optimal = int((table["status"] == "optimal").sum())
+    gaps = table["gap"].dropna()
     (out_dir / "exact_paper.md").write_text(
         f"# Exact solver on the paper set (N = 15), limit {PAPER_LIMIT:g} s\n\n"
-        f"{optimal} of {len(paper)} optimal; mean gap {gaps.mean():.4f}, max gap "
-        f"{gaps.max():.4f}.\n\n" + paper.to_markdown(index=False) + "\n"
+        f"{optimal} of {len(table)} optimal; mean gap {gaps.mean():.4f}, max gap "
+        f"{gaps.max():.4f}.\n\n" + table.to_markdown(index=False) + "\n"
     )

@@ -309,3 +309,14 @@ def test_skipped_areas_are_not_in_the_model() -> None:
     check_result(inst, res)
     assert res.tour is not None and sorted(inst.tour_to_ids(res.tour)) == [1, 2, 4, 6]
     assert res.stats["upper_bound"] == brute_force(inst).restored
+
+
+def test_bench_summary_reads_targets() -> None:
+    from grassland.bench_exact import summary
+
+    times = pd.DataFrame(
+        {"n": [8, 8, 8, 10], "status": ["optimal"] * 4, "seconds": [1.0, 9.0, 3.0, 40.0]}
+    )
+    s = summary(times).set_index("n")
+    assert s.loc[8, "median_s"] == 3.0 and s.loc[8, "max_s"] == 9.0 and s.loc[8, "target_met"]
+    assert not s.loc[10, "target_met"] and s.loc[10, "optimal"] == 1
