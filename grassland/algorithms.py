@@ -157,7 +157,7 @@ for _spec in (
         "coop-dp",
         "cooperative",
         f"{_H}.coop_dp:solve",
-        "tour local search scored by the exact allocation",
+        "tour ILS scored by greedy allocation, best tours re-allocated exactly",
     ),
     AlgorithmSpec(
         "ortools-dp",
