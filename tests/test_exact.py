@@ -260,7 +260,7 @@ def test_exact_set_bad_input_exits_2(tmp_path: Path, argv: list[str]) -> None:
 REFERENCE = ROOT / "results" / "exact"
 
 
-@pytest.mark.parametrize("n", [5, 6, 7, 8, 10])
+@pytest.mark.parametrize("n", [5, 6, 7, 8, 10, 12])
 def test_committed_references_are_proven_and_feasible(n: int) -> None:
     path = REFERENCE / f"n{n}.csv"
     if not path.exists():
