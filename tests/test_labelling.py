@@ -76,6 +76,19 @@ def test_tiny_instances_match_full_enumeration(seed: int) -> None:
     check_certificate(inst, res, optimum)
 
 
+@pytest.mark.parametrize("seed", range(1000, 1030))
+def test_random_tiny_instances_match_full_enumeration(seed: int) -> None:
+    """Random sizes, capacities, batteries and seed capacities (300 such seeds agreed offline)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 6))
+    cap = int(rng.integers(1, 5 if n <= 4 else 4))
+    battery = float(rng.uniform(3e5, 4e6))
+    seed_capacity = None if rng.random() < 0.7 else float(rng.uniform(5, 30))
+    inst = tiny(seed, n, cap, battery, seed_capacity)
+    res = solve_labelling(inst, None)
+    check_certificate(inst, res, full_enumeration(inst))
+
+
 def test_seed_capacity_is_respected() -> None:
     free = tiny(11, 4, 3, 3.0e6)
     optimum_free = full_enumeration(free)
