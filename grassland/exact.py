@@ -2,9 +2,11 @@
 
 Top layer: it finds a truly feasible incumbent (``coop-dp`` when this build has it, else a cheap
 tour search scored by the allocations of the core), and hands it to the proof, which is the
-MILP + outer approximation of :mod:`grassland.formulations.solve` (``method="milp"``, the default)
-or the labelling search of :mod:`grassland.formulations.labelling` (``method="labelling"``;
-``"auto"`` takes labelling when this build has it, otherwise the MILP). ``formulations`` never
+MILP + outer approximation of :mod:`grassland.formulations.solve` (``method="milp"``) or the
+labelling search of :mod:`grassland.formulations.labelling` (``method="labelling"``). The default
+``"auto"`` takes the MILP (the reference model of Eq. 12) up to ``AUTO_MILP_MAX_N`` areas, where it
+proves optima in seconds, and the labelling search above that (10-500 times faster from N = 12 on;
+the MILP again beyond the labelling's ``MAX_AREAS``). ``formulations`` never
 imports ``heuristics``: the incumbent travels as a plain ``(tour, sigma)`` argument.
 """
 
@@ -24,6 +26,8 @@ from .result import Result
 from .tours import nearest_neighbour_tour, tour_length
 
 METHODS = ("milp", "labelling", "auto")
+#: ``method="auto"`` uses the MILP up to this many restorable areas, the labelling search above.
+AUTO_MILP_MAX_N = 8
 INCUMBENTS = ("auto", "cheap", "none")
 #: Tour moves tried by the cheap incumbent search (counted, so the run is deterministic).
 CHEAP_EVALUATIONS = 4000
@@ -140,7 +144,7 @@ def _check_params(params: dict[str, Any]) -> dict[str, Any]:
             f"algorithm 'exact': unknown parameter {unknown[0]!r}; "
             f"allowed: {', '.join(sorted(allowed))}"
         )
-    out = {"threads": 1, "method": "milp", "incumbent": "auto", "tangents": 16,
+    out = {"threads": 1, "method": "auto", "incumbent": "auto", "tangents": 16,
            "oa_scope": "load", "max_passes": 1000, **params}
     for key in ("threads", "tangents", "max_passes"):
         value = out[key]
@@ -156,12 +160,15 @@ def _check_params(params: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _has_labelling() -> bool:
+def _auto_method(inst: Instance) -> str:
+    """The method ``auto`` picks for ``inst`` (see the module docstring)."""
+    if inst.n <= AUTO_MILP_MAX_N:
+        return "milp"
     try:
-        importlib.import_module("grassland.formulations.labelling")
+        labelling = importlib.import_module("grassland.formulations.labelling")
     except ImportError:
-        return False
-    return True
+        return "milp"
+    return "labelling" if inst.n <= labelling.MAX_AREAS else "milp"
 
 
 def solve(
@@ -169,10 +176,11 @@ def solve(
 ) -> Result:
     """Proven optimum of ``inst`` (Eq. 12), or both bounds at the time limit.
 
-    Parameters (``--param KEY=VALUE``): ``threads`` (HiGHS threads, default 1: reproducible),
-    ``method`` (``milp`` default, ``labelling``, ``auto``), ``incumbent`` (``auto``: coop-dp if
-    present and the cheap search; ``cheap``; ``none``), ``tangents`` (per arc, default 16),
-    ``oa_scope`` (``load`` default, ``tour``), ``max_passes`` (default 1000).
+    Parameters (``--param KEY=VALUE``): ``threads`` (default 1: reproducible; HiGHS threads for
+    the MILP, stage-expansion threads for the labelling), ``method`` (``auto`` default: MILP up to
+    ``AUTO_MILP_MAX_N`` areas, labelling above; ``milp``; ``labelling``), ``incumbent``
+    (``auto``: coop-dp if present and the cheap search; ``cheap``; ``none``), ``tangents``
+    (per arc, default 16), ``oa_scope`` (``load`` default, ``tour``), ``max_passes`` (default 1000).
 
     Returns
     -------
@@ -189,7 +197,7 @@ def solve(
     t_inc = time.perf_counter() - start
     method = opts["method"]
     if method == "auto":
-        method = "labelling" if _has_labelling() else "milp"
+        method = _auto_method(inst)
     left = None if time_limit is None else max(time_limit - t_inc, 0.01)
     base_stats: dict[str, Any] = {
         "method": method,
@@ -202,6 +210,7 @@ def solve(
         from .formulations.labelling import solve_labelling
 
         result = solve_labelling(inst, incumbent, left, opts["threads"])
+        # the labelling's own incumbent_restored (best of the plan handed in and its start) wins
         result.stats = {**base_stats, **result.stats}
         result.runtime_s = time.perf_counter() - start
         return result
