@@ -42,7 +42,7 @@ def _instances(set_name: str, n: int, quick: bool) -> list[Instance]:
 
 def _row(inst: Instance, time_limit: float) -> dict[str, Any]:
     start = time.perf_counter()
-    res = solve(inst, seed=0, time_limit=time_limit)
+    res = solve(inst, seed=0, time_limit=time_limit, method="milp")  # this bench measures the MILP
     seconds = time.perf_counter() - start
     st = res.stats
     return {
@@ -86,11 +86,14 @@ def run(
     *,
     sizes: tuple[int, ...] | None = None,
     paper: bool = True,
+    paper_seeds: tuple[int, ...] = (1,),
 ) -> None:
     """Measure and write the tables (see the module docstring).
 
     ``quick``: N = 6 and 8 only, one instance per scenario, 60 s limit, no paper set.
-    ``sizes`` / ``paper`` narrow a full run (e.g. ``paper=False`` skips the ~2.5 h paper set).
+    ``sizes`` / ``paper`` narrow a full run (``paper=False`` skips the paper set). ``paper_seeds``
+    picks the paper instances: by default seed 1 of each scenario (6 x 300 s, about 30 min);
+    ``(1, 2, 3, 4, 5)`` runs all 30 (about 2.5 h).
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     if sizes is None:
@@ -113,7 +116,8 @@ def run(
     )
     if quick or not paper:
         return
-    table = pd.DataFrame([_row(inst, PAPER_LIMIT) for inst in _instances("paper", 15, False)])
+    chosen = [i for i in _instances("paper", 15, False) if i.meta["seed"] in paper_seeds]
+    table = pd.DataFrame([_row(inst, PAPER_LIMIT) for inst in chosen])
     table.to_csv(out_dir / "exact_paper.csv", index=False)
     optimal = int((table["status"] == "optimal").sum())
     gaps = table["gap"].dropna()
