@@ -423,6 +423,10 @@ def command(args: argparse.Namespace) -> int:
                                 runs=args.runs, campaign_seed=args.seed)  # fmt: skip
     written += figures.write_all(rows, instances, refs, out / "figures", algorithms=names)
     reports.write_results_readme(args.out_dir)
+    # the project README shows the headline tables when it has the results markers
+    readme = args.out_dir.parent / "README.md"
+    if reports.embed_in_readme(readme, args.out_dir):
+        print(f"updated the results section of {readme}", file=sys.stderr)
     print(f"wrote {len(written)} table/figure file(s) under {out}", file=sys.stderr)
     errors = rows[rows["status"] == "error"]
     if len(errors):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -169,3 +171,24 @@ def test_figures_are_written(setup, tmp_path):
     names = sorted(p.name for p in out)
     assert len(names) == 8 and all(p.stat().st_size > 1000 for p in out)
     assert "performance_profile.pdf" in names and "paths.png" in names
+
+
+def test_embed_in_readme_replaces_only_the_marked_block(tmp_path: Path) -> None:
+    from grassland.reports import README_BEGIN, README_END, embed_in_readme
+
+    results = tmp_path / "results"
+    (results / "camp").mkdir(parents=True)
+    (results / "camp" / "README.md").write_text(
+        "## Campaign `camp`\n\nheadline [tables/](tables/).\n\n### Summary per algorithm\n\n"
+        "| a |\n|---|\n| 1 |\n\n### Other\n\nnot shown\n"
+    )
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n\n{README_BEGIN}\nold\n{README_END}\n\ntail\n")
+    assert embed_in_readme(readme, results)
+    text = readme.read_text()
+    assert text.startswith("intro\n") and text.endswith("\ntail\n") and "old" not in text
+    assert "#### Summary per algorithm" in text and "| 1 |" in text
+    assert "not shown" not in text and "[tables/](results/camp/tables/)" in text
+    plain = tmp_path / "PLAIN.md"
+    plain.write_text("no markers\n")
+    assert not embed_in_readme(plain, results) and plain.read_text() == "no markers\n"
