@@ -40,6 +40,74 @@ def _seed_cap(inst: Instance) -> float:
 
 
 @numba.njit(cache=True)
+def plan_energy(
+    sigma: np.ndarray, q: np.ndarray, u: np.ndarray, d: np.ndarray, mass: float, k: float
+) -> tuple[float, float]:
+    """(energy, take-off seed load) of ``sigma`` on one tour in position order."""
+    n = q.shape[0]
+    load = 0.0
+    e = 0.0
+    for t in range(n - 1, -1, -1):
+        load += q[t] * sigma[t]
+        w = mass + load
+        e += u[t] * sigma[t] + k * d[t] * w * np.sqrt(w)
+    return e + k * d[n] * mass * np.sqrt(mass), load
+
+
+
+@numba.njit(cache=True)
+def grow_cheapest(
+    sigma: np.ndarray,
+    q: np.ndarray,
+    u: np.ndarray,
+    d: np.ndarray,
+    cap: np.ndarray,
+    mass: float,
+    k: float,
+    limit: float,
+    seed_cap: float,
+) -> tuple[float, int]:
+    """Grow ``sigma`` in place: add the unit of least marginal energy while the plan stays feasible.
+
+    This is MRELS, and the greedy allocation when started from ``sigma = 1``.
+
+    ``sigma`` must be feasible on entry. Ties go to the earliest position. Returns (energy,
+    evaluations), where each candidate unit whose marginal energy is computed counts as one.
+    """
+    n = q.shape[0]
+    loads = np.empty(n)
+    acc = 0.0
+    for t in range(n - 1, -1, -1):
+        acc += q[t] * sigma[t]
+        loads[t] = acc
+    energy, _ = plan_energy(sigma, q, u, d, mass, k)
+    evals = 0
+    while True:
+        best = -1
+        best_cost = np.inf
+        for p in range(n):
+            if sigma[p] >= cap[p] or loads[0] + q[p] > seed_cap:
+                continue
+            evals += 1
+            cost = u[p]
+            qp = q[p]
+            for t in range(p + 1):
+                w0 = mass + loads[t]
+                w1 = w0 + qp
+                cost += k * d[t] * (w1 * np.sqrt(w1) - w0 * np.sqrt(w0))
+            if cost < best_cost:
+                best_cost = cost
+                best = p
+        if best < 0 or energy + best_cost > limit:
+            return energy, evals
+        sigma[best] += 1
+        energy += best_cost
+        for t in range(best + 1):
+            loads[t] += q[best]
+
+
+
+@numba.njit(cache=True)
 def _greedy_kernel(
     q: np.ndarray,
     u: np.ndarray,
@@ -54,38 +122,13 @@ def _greedy_kernel(
 
     ``sigma[0] == 0`` signals that ``sigma = 1`` everywhere already breaks a limit.
     """
-    n = q.shape[0]
-    sigma = np.ones(n, dtype=np.int64)
-    loads = np.empty(n)
-    acc = 0.0
-    for t in range(n - 1, -1, -1):
-        acc += q[t]
-        loads[t] = acc
-    energy = k * d[n] * mass**1.5
-    for t in range(n):
-        energy += u[t] + k * d[t] * (mass + loads[t]) ** 1.5
-    if energy > limit or loads[0] > seed_cap:
+    sigma = np.ones(q.shape[0], dtype=np.int64)
+    energy, load = plan_energy(sigma, q, u, d, mass, k)
+    if energy > limit or load > seed_cap:
         sigma[0] = 0
         return sigma, energy
-    while True:
-        best = -1
-        best_cost = np.inf
-        # marginal of one more unit at p: u_p + k sum_{t <= p} d_t (phi(L_t + q_p) - phi(L_t))
-        for p in range(n):
-            if sigma[p] >= cap[p] or loads[0] + q[p] > seed_cap:
-                continue
-            cost = u[p]
-            for t in range(p + 1):
-                cost += k * d[t] * ((mass + loads[t] + q[p]) ** 1.5 - (mass + loads[t]) ** 1.5)
-            if cost < best_cost:
-                best_cost = cost
-                best = p
-        if best < 0 or energy + best_cost > limit:
-            return sigma, energy
-        sigma[best] += 1
-        energy += best_cost
-        for t in range(best + 1):
-            loads[t] += q[best]
+    energy, _ = grow_cheapest(sigma, q, u, d, cap, mass, k, limit, seed_cap)
+    return sigma, energy
 
 
 def greedy_allocation(inst: Instance, tour: np.ndarray) -> Allocation:

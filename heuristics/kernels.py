@@ -20,6 +20,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+# the one copy of the plan energy and of the cheapest-unit growth (MRELS) lives in the core
+from grassland.allocation import grow_cheapest as mrels
+from grassland.allocation import plan_energy
+
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 MIX2 = np.uint64(0x94D049BB133111EB)
@@ -51,70 +55,6 @@ def randint(state: np.ndarray, high: int) -> int:
     """An integer in ``[0, high)``."""
     v = int(uniform(state) * high)
     return v if v < high else high - 1
-
-
-@numba.njit(cache=True)
-def plan_energy(
-    sigma: np.ndarray, q: np.ndarray, u: np.ndarray, d: np.ndarray, mass: float, k: float
-) -> tuple[float, float]:
-    """(energy, take-off seed load) of ``sigma`` on one tour in position order."""
-    n = q.shape[0]
-    load = 0.0
-    e = 0.0
-    for t in range(n - 1, -1, -1):
-        load += q[t] * sigma[t]
-        w = mass + load
-        e += u[t] * sigma[t] + k * d[t] * w * np.sqrt(w)
-    return e + k * d[n] * mass * np.sqrt(mass), load
-
-
-@numba.njit(cache=True)
-def mrels(
-    sigma: np.ndarray,
-    q: np.ndarray,
-    u: np.ndarray,
-    d: np.ndarray,
-    cap: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
-) -> tuple[float, int]:
-    """MRELS in place: add the unit of least marginal energy while the plan stays feasible.
-
-    ``sigma`` must be feasible on entry. Ties go to the earliest position. Returns (energy,
-    evaluations), where each candidate unit whose marginal energy is computed counts as one.
-    """
-    n = q.shape[0]
-    loads = np.empty(n)
-    acc = 0.0
-    for t in range(n - 1, -1, -1):
-        acc += q[t] * sigma[t]
-        loads[t] = acc
-    energy, _ = plan_energy(sigma, q, u, d, mass, k)
-    evals = 0
-    while True:
-        best = -1
-        best_cost = np.inf
-        for p in range(n):
-            if sigma[p] >= cap[p] or loads[0] + q[p] > seed_cap:
-                continue
-            evals += 1
-            cost = u[p]
-            qp = q[p]
-            for t in range(p + 1):
-                w0 = mass + loads[t]
-                w1 = w0 + qp
-                cost += k * d[t] * (w1 * np.sqrt(w1) - w0 * np.sqrt(w0))
-            if cost < best_cost:
-                best_cost = cost
-                best = p
-        if best < 0 or energy + best_cost > limit:
-            return energy, evals
-        sigma[best] += 1
-        energy += best_cost
-        for t in range(best + 1):
-            loads[t] += q[best]
 
 
 @numba.njit(cache=True)
