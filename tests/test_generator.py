@@ -35,10 +35,10 @@ def test_scenario_table() -> None:
     }
 
 
-@pytest.mark.parametrize("set_name", ["paper", "small"])
+@pytest.mark.parametrize("set_name", ["paper", "small", "large"])
 def test_shipped_sets_regenerate_byte_for_byte(set_name: str) -> None:
     instances = generate_set(set_name)
-    assert len(instances) == {"paper": 30, "small": 180}[set_name]
+    assert len(instances) == {"paper": 30, "small": 180, "large": 30}[set_name]
     for inst in instances:
         path = INSTANCES / f"{inst.name}.json"
         assert path.read_text() == dumps_instance(inst), path.name

@@ -149,7 +149,7 @@ def test_constructor_validates_too() -> None:
 
 def test_every_shipped_instance_loads() -> None:
     files = sorted(INSTANCES.glob("*.json"))
-    assert len(files) >= 210
+    assert len(files) >= 240
     for f in files:
         inst = read_instance(f)
         assert inst.n == len(inst.areas)  # the generator draws l in [0.3, 0.8)
