@@ -33,19 +33,20 @@ GATE_SEED = 20240601
 THRESHOLDS: dict[str, float] = {
     "chapbilm": 2.0,  # the bar
     "coop-dp": 0.0,  # the bar
-    # PROVISIONAL: set from the N = 5 measurement only (30 instances, seed GATE_SEED, printed by
-    # `python tests/test_gap_gate.py`; measured mean gap in the comment), to be re-measured once
-    # results/exact/n8.csv is committed. Headroom covers the seed-to-seed spread of the mean.
-    "chapbil": 3.0,  # measured 0.52 %
-    "chails": 2.0,  # measured 0.00 %
-    "greedy": 2.0,  # measured 0.35 % (deterministic)
-    "ha-pbilm": 14.0,  # measured 9.31 %
-    "ha-pbil": 15.0,  # measured 10.02 %
-    "ha-ils": 10.0,  # measured 6.54 %
-    "ortools-pbilm": 12.0,  # measured 8.34 %
-    "ortools-pbil": 13.0,  # measured 9.25 %
-    "ortools-ils": 9.0,  # measured 6.18 %
-    "ortools-dp": 6.0,  # measured 4.27 % (deterministic)
+    # Set from measurements on the 60 gate instances (N = 5 and 8), three seeds (GATE_SEED, 1, 2):
+    # the comment gives the largest of the three mean gaps; the threshold adds headroom of about
+    # 1.5 points for the stochastic ones (the seed-to-seed spread of the mean was < 1.1 points)
+    # and a little for the deterministic ones. `python tests/test_gap_gate.py` re-measures.
+    "chapbil": 2.0,  # measured 0.80 %
+    "chails": 1.0,  # measured 0.00 %
+    "greedy": 1.0,  # measured 0.65 % (deterministic)
+    "ha-pbilm": 13.5,  # measured 11.65 %
+    "ha-pbil": 14.5,  # measured 12.62 %
+    "ha-ils": 10.0,  # measured 8.06 %
+    "ortools-pbilm": 13.0,  # measured 11.38 %
+    "ortools-pbil": 14.0,  # measured 12.44 %
+    "ortools-ils": 8.5,  # measured 7.37 % (the same on all three seeds)
+    "ortools-dp": 5.5,  # measured 5.12 % (deterministic)
 }
 
 
