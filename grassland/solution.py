@@ -16,7 +16,7 @@ import numpy as np
 from .errors import InputError
 from .evaluator import Evaluation, evaluate
 from .instance import Instance
-from .io import atomic_write_text, read_text
+from .io import atomic_write_text, json_default, read_text
 from .result import Result
 
 FORMAT = "grassland-solution/1"
@@ -60,17 +60,7 @@ def build_solution(
 
 
 def dumps_solution(data: dict[str, Any]) -> str:
-    return json.dumps(data, indent=2, allow_nan=False, default=_json_default) + "\n"
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"cannot write {type(obj).__name__} to JSON")
+    return json.dumps(data, indent=2, allow_nan=False, default=json_default) + "\n"
 
 
 def write_solution(data: dict[str, Any], path: str | Path) -> None:

@@ -18,6 +18,8 @@ from typing import Any
 
 import pandas as pd
 
+from .io import json_default
+
 SCHEMA_VERSION = 1
 
 #: Columns of the ``runs`` table, in order; JSON columns hold text.
@@ -151,12 +153,8 @@ class Store:
 
 
 def _json_default(obj: Any) -> Any:
-    import numpy as np
-
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
+    """numpy values as JSON; anything else stored as its text rather than failing the run."""
+    try:
+        return json_default(obj)
+    except TypeError:
+        return str(obj)
