@@ -122,12 +122,12 @@ def _verify(args: argparse.Namespace) -> int:
     ev = evaluate(inst, tour, sigma)
     print(f"instance   {inst.name}")
     print(f"restored   {ev.restored}")
-    print(f"seeding    {ev.seeding:.6f}")
-    print(f"photo      {ev.photo:.6f}")
-    print(f"flight     {ev.flight:.6f}")
-    print(f"total      {ev.total:.6f}")
-    print(f"battery    {inst.battery_capacity:.6f}")
-    print(f"residual   {inst.battery_capacity - ev.total:.6f}")
+    print(f"seeding    {ev.seeding:.15g}")
+    print(f"photo      {ev.photo:.15g}")
+    print(f"flight     {ev.flight:.15g}")
+    print(f"total      {ev.total:.15g}")
+    print(f"battery    {inst.battery_capacity:.15g}")
+    print(f"residual   {inst.battery_capacity - ev.total:.15g}")
     for area_id, reason in inst.skipped:
         print(f"skipped    area {area_id}: {reason}")
     if ev.feasible:
