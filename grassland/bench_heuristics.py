@@ -19,6 +19,7 @@ import itertools
 import os
 import statistics
 import time
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -134,6 +135,37 @@ def _table(df: pd.DataFrame) -> str:
     return str(df.to_markdown(index=False, floatfmt=".4g"))
 
 
+
+def _gap_runs(
+    names: Sequence[str], algs: Sequence[str], seeds: Iterable[int], optima: dict[str, int]
+) -> pd.DataFrame:
+    """One row per (instance, algorithm, seed): the re-scored restored total and its gap."""
+    rows = []
+    seeds = list(seeds)
+    for name in names:
+        inst = read_instance(INSTANCES / f"{name}.json")
+        for alg in algs:
+            for seed in seeds:
+                res = algorithms.run(alg, inst, seed=seed)
+                ok = res.tour is not None and res.sigma is not None
+                ev = evaluate(inst, res.tour, res.sigma) if ok else None  # type: ignore[arg-type]
+                got = ev.restored if ev is not None and ev.feasible else 0
+                rows.append({
+                    "instance": name, "algorithm": alg, "seed": seed, "restored": got,
+                    "optimum": optima[name], "gap_pct": 100.0 * (optima[name] - got) / optima[name],
+                    "runtime_s": res.runtime_s,
+                })
+    return pd.DataFrame(rows)
+
+
+def _gap_summary(df: pd.DataFrame) -> pd.DataFrame:
+    """Runs, mean and worst gap, runs at the optimum and mean runtime per algorithm."""
+    return df.groupby("algorithm").agg(
+        runs=("gap_pct", "size"), mean_gap_pct=("gap_pct", "mean"),
+        worst_gap_pct=("gap_pct", "max"), optimal_runs=("gap_pct", lambda g: int((g == 0).sum())),
+        mean_runtime_s=("runtime_s", "mean"),
+    ).reset_index()
+
 def bench_speed(out_dir: Path, quick: bool) -> pd.DataFrame:
     names = ["paper-s1000-n15-i1"] if quick else ["paper-s1000-n15-i1", "paper-s500-n15-i1"]
     runs = 1 if quick else 5
@@ -185,27 +217,9 @@ def bench_quality(out_dir: Path, quick: bool) -> pd.DataFrame:
     if quick:
         names, seeds = names[::10], range(2)
     optima = _optima(names, out_dir / "optima_n8.csv")
-    rows = []
-    for name in names:
-        inst = read_instance(INSTANCES / f"{name}.json")
-        for alg in HEURISTICS:
-            for seed in seeds:
-                res = algorithms.run(alg, inst, seed=seed)
-                ok = res.tour is not None and res.sigma is not None
-                ev = evaluate(inst, res.tour, res.sigma) if ok else None  # type: ignore[arg-type]
-                got = ev.restored if ev is not None and ev.feasible else 0
-                rows.append({
-                    "instance": name, "algorithm": alg, "seed": seed, "restored": got,
-                    "optimum": optima[name], "gap_pct": 100.0 * (optima[name] - got) / optima[name],
-                    "runtime_s": res.runtime_s,
-                })
-    df = pd.DataFrame(rows)
+    df = _gap_runs(names, HEURISTICS, seeds, optima)
     df.to_csv(out_dir / "heuristics_quality.csv", index=False)
-    summary = df.groupby("algorithm").agg(
-        runs=("gap_pct", "size"), mean_gap_pct=("gap_pct", "mean"),
-        worst_gap_pct=("gap_pct", "max"), optimal_runs=("gap_pct", lambda g: int((g == 0).sum())),
-        mean_runtime_s=("runtime_s", "mean"),
-    ).reset_index()
+    summary = _gap_summary(df)
     (out_dir / "heuristics_quality.md").write_text(
         "# Heuristics: gap to proven optima, small set N = 8\n\n"
         f"{len(names)} instances x {len(seeds)} seeds, paper parameters. Optima from "
@@ -249,27 +263,9 @@ def bench_paper(out_dir: Path, quick: bool) -> pd.DataFrame:
     optima = {str(r.instance): int(r.restored) for r in proven.itertuples()}
     names = sorted(optima)[::10] if quick else sorted(optima)
     seeds = range(1) if quick else range(3)
-    rows = []
-    for name in names:
-        inst = read_instance(INSTANCES / f"{name}.json")
-        for alg in ("chapbilm", "coop-dp"):
-            for seed in seeds:
-                res = algorithms.run(alg, inst, seed=seed)
-                ok = res.tour is not None and res.sigma is not None
-                ev = evaluate(inst, res.tour, res.sigma) if ok else None  # type: ignore[arg-type]
-                got = ev.restored if ev is not None and ev.feasible else 0
-                rows.append({
-                    "instance": name, "algorithm": alg, "seed": seed, "restored": got,
-                    "optimum": optima[name], "gap_pct": 100.0 * (optima[name] - got) / optima[name],
-                    "runtime_s": res.runtime_s,
-                })
-    df = pd.DataFrame(rows)
+    df = _gap_runs(names, ("chapbilm", "coop-dp"), seeds, optima)
     df.to_csv(out_dir / "heuristics_paper.csv", index=False)
-    summary = df.groupby("algorithm").agg(
-        runs=("gap_pct", "size"), mean_gap_pct=("gap_pct", "mean"),
-        worst_gap_pct=("gap_pct", "max"), optimal_runs=("gap_pct", lambda g: int((g == 0).sum())),
-        mean_runtime_s=("runtime_s", "mean"),
-    ).reset_index()
+    summary = _gap_summary(df)
     best = df.groupby(["instance", "algorithm"]).restored.max().unstack()
     wins = int((best["coop-dp"] >= best["chapbilm"]).sum())
     (out_dir / "heuristics_paper.md").write_text(
