@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -169,3 +170,30 @@ def test_console_script_has_no_traceback(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "no such file" in proc.stderr
+
+
+def _commands() -> list[list[str]]:
+    from grassland.app.cli import _parser
+
+    parser = _parser()
+    (sub,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    out = [[]]
+    for name, child in sub.choices.items():
+        out.append([name])
+        for grand in child._actions:
+            if isinstance(grand, argparse._SubParsersAction):
+                out.extend([name, g] for g in grand.choices)
+    return out
+
+
+@pytest.mark.parametrize("command", _commands(), ids=lambda c: " ".join(c) or "grassland")
+def test_every_help_page_renders(command: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    # argparse %-formats help strings: a bare "%" in one crashes only that command's --help
+    try:
+        rc = main([*command, "--help"])
+    except SystemExit as stop:
+        rc = stop.code
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: grassland")
+    assert "options:" in out
