@@ -131,6 +131,9 @@ class _Allocated:
     evaluation_trace: list[tuple[float, int]]
     seconds: float  # wall time of the allocation itself
     history_seconds: float = 0.0  # wall time of the replay that rebuilt the history
+    # seconds into the allocation at each trace point: a rebuilt point's is the measured time of
+    # the prefix run that rebuilt it (the same computation, same stream), capped by ``seconds``
+    trace_seconds: list[float] | None = None
 
 
 def _run_heuristic(
@@ -173,19 +176,24 @@ def _run_heuristic(
     final = alloc.restored if alloc.feasible else 0
     generations: list[int] = []
     trace: list[tuple[float, int]] = []
+    trace_s: list[float] = []
     start = time.perf_counter()
     if history and not budgeted:  # a budgeted run keeps only its final point
         prefix_method = "pbil" if method == "pbilm" else method
         for t in range(1, hp.iterations):
             hp_t = replace(hp, iterations=t)
             c = counter_for(inst)
+            t0 = time.perf_counter()
             a = allocate(inst, tour, prefix_method, hp_t, np.random.default_rng(stream), c)
+            trace_s.append(min(time.perf_counter() - t0, seconds))
             generations.append(a.restored if a.feasible else 0)
             trace.append((c.evaluations, generations[-1]))
     generations.append(final)
     trace.append((counter.evaluations, final))
+    trace_s.append(seconds)
     history_s = time.perf_counter() - start
-    return _Allocated(tour, alloc, counter.evaluations, generations, trace, seconds, history_s)
+    return _Allocated(tour, alloc, counter.evaluations, generations, trace, seconds, history_s,
+                      trace_s)  # fmt: skip
 
 
 def _run_exact(inst: Instance, tour: np.ndarray) -> _Allocated:
@@ -193,7 +201,7 @@ def _run_exact(inst: Instance, tour: np.ndarray) -> _Allocated:
     alloc = exact_allocation(inst, tour)
     seconds = time.perf_counter() - start
     final = alloc.restored if alloc.feasible else 0
-    return _Allocated(tour, alloc, 1, [final], [(1, final)], seconds)
+    return _Allocated(tour, alloc, 1, [final], [(1, final)], seconds, 0.0, [seconds])
 
 
 def _better(a: _Allocated, b: _Allocated) -> bool:
@@ -290,7 +298,7 @@ def solve(
     stats["evaluations"] = round(evaluations, 3)
     alloc_s = sum(r.seconds for r in runs)
     stats["history_s"] = sum(r.history_seconds for r in runs)
-    history = _merge_history(runs)
+    history = _merge_history(runs, tour_s)
 
     if not best.alloc.feasible or best.alloc.sigma is None:
         return Result(None, None, tour_s + alloc_s, history, stats)
@@ -302,19 +310,29 @@ def solve(
     return Result(best.tour, best.alloc.sigma.copy(), tour_s + alloc_s, history, stats)
 
 
-def _merge_history(runs: list[_Allocated]) -> History:
-    """One history for one or two allocation runs: run after run, best restored so far."""
+def _merge_history(runs: list[_Allocated], tour_s: float = 0.0) -> History:
+    """One history for one or two allocation runs: run after run, best restored so far.
+
+    Seconds count from the start of the run as ``runtime_s`` does: the tour search
+    (``tour_s``), then the allocation runs one after the other; the replay that rebuilt the
+    points is not part of them. Seconds never decrease and the last is ``runtime_s``.
+    """
     generations: list[int] = []
     trace: list[tuple[int, int]] = []
+    seconds: list[float] = []
     best = 0
     offset = 0.0
+    offset_s = float(tour_s)
     for r in runs:
         for g in r.generations:
             generations.append(max(best, g))
         run_best = best
-        for ev, g in r.evaluation_trace:
+        times = r.trace_seconds or [r.seconds] * len(r.evaluation_trace)
+        for (ev, g), t in zip(r.evaluation_trace, times, strict=True):
             run_best = max(run_best, g)
             trace.append((round(offset + ev), run_best))
+            seconds.append(max(offset_s + t, seconds[-1] if seconds else 0.0))
         best = max(best, *r.generations)
         offset += r.evaluations
-    return History(generations=generations, evaluations=trace)
+        offset_s += r.seconds
+    return History(generations=generations, evaluations=trace, seconds=seconds)

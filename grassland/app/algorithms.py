@@ -342,15 +342,15 @@ def history_from(value: Any, source: str) -> History | None:
     best]`` pairs), or the dict that :meth:`History.to_dict` writes."""
     if value is None:
         return None
-    hist = History()
+    generations: list[int] = []
     if isinstance(value, Mapping):
         gens, points, secs = value.get("generations", []), value.get("evaluations", []), None
         if value.get("seconds") is not None:
             secs = value["seconds"]
         if not isinstance(gens, list) or not isinstance(points, list):
             raise PluginError(f"{source} a history whose generations/evaluations are not lists")
-        hist.generations = [_whole(g, f"{source} history.generations[{i}]")
-                            for i, g in enumerate(gens)]  # fmt: skip
+        generations = [_whole(g, f"{source} history.generations[{i}]")
+                       for i, g in enumerate(gens)]  # fmt: skip
         if secs is not None:
             if not isinstance(secs, list) or len(secs) != len(points):
                 raise PluginError(f"{source} history.seconds not aligned with evaluations")
@@ -361,12 +361,13 @@ def history_from(value: Any, source: str) -> History | None:
     else:
         raise PluginError(f"{source} a history that is neither a list nor an object")
     timed = [isinstance(p, list | tuple) and len(p) == 3 for p in points]
+    pairs: list[tuple[int, int]] = []
+    seconds: list[float] = []
     for i, p in enumerate(points):
         where = f"{source} history point {i}"
         if not isinstance(p, list | tuple) or len(p) not in (2, 3):
             raise PluginError(f"{where}: expected [evaluations, seconds, best], got {p!r}")
-        ev, best = _whole(p[0], where), _whole(p[-1], where)
-        hist.evaluations.append((ev, best))
+        pairs.append((_whole(p[0], where), _whole(p[-1], where)))
         if len(p) == 3 and all(timed):
             if (
                 isinstance(p[1], bool)
@@ -375,8 +376,11 @@ def history_from(value: Any, source: str) -> History | None:
                 or p[1] < 0
             ):
                 raise PluginError(f"{where}: seconds must be a number >= 0, got {p[1]!r}")
-            hist.seconds.append(float(p[1]))
-    return hist
+            if seconds and p[1] < seconds[-1]:
+                raise PluginError(f"{where}: seconds went back ({p[1]!r} < {seconds[-1]!r})")
+            seconds.append(float(p[1]))
+    # given points keep the plugin's own times (or none): built at once, never stamped here
+    return History(generations=generations, evaluations=pairs, seconds=seconds)
 
 
 def _whole(v: Any, where: str) -> int:

@@ -61,30 +61,97 @@ class ExactStats:
         }
 
 
+class _TimedPoints(list):  # type: ignore[type-arg]
+    """The ``evaluations`` list of a :class:`History`: appending a point also records its time.
+
+    The heuristics append ``(evaluations, best)`` pairs directly; this list stamps each with the
+    seconds since the history's start, so every heuristic gets timed points without knowing it.
+    A point is timed only while every earlier one is (a history built from untimed points stays
+    untimed rather than mixing). Pickled and copied as a plain list; :class:`History` re-wires
+    it after unpickling.
+    """
+
+    def _wire(self, seconds: list[float], started: float) -> None:
+        self._seconds = seconds
+        self._started = started
+
+    def _stamp(self, k: int) -> None:
+        """Time the ``k`` points just appended (the end of the list)."""
+        secs = getattr(self, "_seconds", None)
+        if secs is None or len(secs) != len(self) - k:
+            return
+        now = time.perf_counter() - self._started
+        last = secs[-1] if secs else 0.0
+        secs.extend([max(now, last)] * k)
+
+    def append(self, point: Any) -> None:
+        super().append(point)
+        self._stamp(1)
+
+    def extend(self, points: Any) -> None:
+        before = len(self)
+        super().extend(points)
+        self._stamp(len(self) - before)
+
+    def __iadd__(self, points: Any) -> _TimedPoints:  # type: ignore[override,misc]
+        self.extend(points)
+        return self
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (list, (list(self),))
+
+
 @dataclass
 class History:
     """Convergence record: best restored total after each generation and at evaluation counts.
 
-    ``evaluations`` holds ``(evaluations so far, best)`` pairs; ``seconds`` holds, when the
-    algorithm records it, the wall-clock seconds since the run started at each of those points
-    (aligned with ``evaluations``, so an anytime point is ``(evaluations, seconds, best)``).
-    Code that appends to ``evaluations`` directly keeps working and simply records no time;
-    :meth:`record` appends both.
+    ``evaluations`` holds ``(evaluations so far, best)`` pairs; ``seconds`` holds the wall-clock
+    seconds since the run started at each of those points (aligned with ``evaluations``, so an
+    anytime point is ``(evaluations, seconds, best)``). The run starts when the history is
+    created, or at ``started`` (a :func:`time.perf_counter` value) when the caller gives it.
+    Appending to ``evaluations`` directly times the point (as :meth:`record` does); seconds never
+    decrease. A history built from given ``evaluations`` without ``seconds`` is untimed and stays
+    so. Seconds are timings: they are left out of equality (two runs of one seed are equal) and
+    of every byte-identical output.
     """
 
     generations: list[int] = field(default_factory=list)
     evaluations: list[tuple[int, int]] = field(default_factory=list)  # (evaluations so far, best)
-    seconds: list[float] = field(default_factory=list)  # aligned with evaluations when recorded
+    seconds: list[float] = field(default_factory=list, compare=False)  # aligned with evaluations
     started: float = field(default_factory=time.perf_counter, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self._wire()
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        object.__setattr__(self, name, value)
+        if name in ("evaluations", "seconds", "started") and "started" in self.__dict__:
+            self._wire()
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._wire()
+
+    def _wire(self) -> None:
+        d = self.__dict__
+        if "evaluations" not in d or "seconds" not in d:
+            return
+        if not isinstance(d["evaluations"], _TimedPoints):
+            d["evaluations"] = _TimedPoints(d["evaluations"])
+        d["evaluations"]._wire(d["seconds"], d["started"])
 
     def record(self, evaluations: int, best: int, seconds: float | None = None) -> None:
         """Append the point ``(evaluations, seconds, best)``; ``seconds`` defaults to the time
-        since this history was created (the start of the run)."""
-        if seconds is None:
-            seconds = time.perf_counter() - self.started
+        since the start of the run. Raises ValueError when the history is untimed or when
+        ``seconds`` is below the previous point's."""
         if len(self.seconds) != len(self.evaluations):
             raise ValueError("history: seconds are not aligned with evaluations")
-        self.evaluations.append((int(evaluations), int(best)))
+        if seconds is None:
+            self.evaluations.append((int(evaluations), int(best)))  # timed by the list
+            return
+        if self.seconds and float(seconds) < self.seconds[-1]:
+            raise ValueError(f"history: seconds went back ({seconds} < {self.seconds[-1]})")
+        list.append(self.evaluations, (int(evaluations), int(best)))
         self.seconds.append(float(seconds))
 
     @property
@@ -99,6 +166,8 @@ class History:
         return [(int(e), s, int(b)) for (e, b), s in zip(self.evaluations, secs, strict=True)]
 
     def to_dict(self) -> dict[str, Any]:
+        """The stored form: ``generations``, ``evaluations`` (pairs) and, when timed,
+        ``seconds`` (aligned with ``evaluations``)."""
         out: dict[str, Any] = {
             "generations": list(self.generations),
             "evaluations": [list(map(int, e)) for e in self.evaluations],

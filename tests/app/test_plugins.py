@@ -159,9 +159,13 @@ def test_history_record_keeps_seconds_aligned():
     h = History()
     h.record(10, 3)
     h.record(20, 4, seconds=2.5)
-    h.evaluations.append((30, 5))  # old-style code: no time
-    assert not h.timed and h.points()[0][1] is None
-    assert "seconds" not in h.to_dict()
+    h.evaluations.append((30, 5))  # the heuristics' style: timed by the list itself
+    assert h.timed and h.points()[1][1] == 2.5 and h.points()[2][1] >= 2.5
+    assert len(h.to_dict()["seconds"]) == 3
+    untimed = History(evaluations=[(10, 3)])  # given points without seconds: no time invented
+    untimed.evaluations.append((30, 5))
+    assert not untimed.timed and untimed.points()[0][1] is None
+    assert "seconds" not in untimed.to_dict()
     h2 = History()
     h2.record(1, 1, seconds=0.125)
     assert h2.to_dict() == {"generations": [], "evaluations": [[1, 1]], "seconds": [0.125]}

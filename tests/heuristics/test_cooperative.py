@@ -32,7 +32,7 @@ def test_same_seed_same_result(alg: str) -> None:
     assert a.tour.tolist() == b.tour.tolist()
     assert a.sigma.tolist() == b.sigma.tolist()
     assert a.history is not None and b.history is not None
-    assert a.history.to_dict() == b.history.to_dict()
+    assert a.history == b.history  # seconds are timings, left out of equality
 
 
 @pytest.mark.parametrize("alg", list(BUDGET))
@@ -137,4 +137,4 @@ def test_threads_do_not_change_the_result() -> None:
     assert one.tour is not None and two.tour is not None
     assert one.tour.tolist() == two.tour.tolist()
     assert one.history is not None and two.history is not None
-    assert one.history.to_dict() == two.history.to_dict()
+    assert one.history == two.history  # seconds are timings, left out of equality
