@@ -13,13 +13,12 @@
 - ``gap_boxplots``: the final gap of every run, one box per algorithm, one panel per scenario.
 
 Plot functions take the data and an optional axes and never write files; :func:`write_all` saves
-them through :func:`_save`, which drops the dates matplotlib would embed, so the same data give
-the same bytes.
+them through :func:`grassland.app.figures.save_figure` (the suite's one figure writer: atomic,
+without the dates matplotlib would embed, so the same data give the same bytes).
 """
 
 from __future__ import annotations
 
-import io
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -33,10 +32,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from grassland.app.figures import save_figure  # noqa: E402
 from grassland.app.report import load  # noqa: E402
 from grassland.app.report.names import label, ordered  # noqa: E402
 from grassland.core.instance import Instance  # noqa: E402
-from grassland.core.io import atomic_write_bytes  # noqa: E402
 
 #: (label, eps) of the fixed targets: the reference value, within 1 %, within 5 %.
 TARGETS = (("optimum", 0.0), ("within 1 %", 0.01), ("within 5 %", 0.05))
@@ -46,7 +45,6 @@ FIGURES = (
     ("fixed_budget", "Fixed-budget gap curves"),
     ("gap_boxplots", "Gap per algorithm per scenario"),
 )
-_STABLE_METADATA = {"png": {"Software": None}, "pdf": {"CreationDate": None, "Producer": None}}
 
 
 def _colour(name: str, names: Sequence[str]) -> Any:
@@ -215,20 +213,6 @@ def plot_gap_boxes(g: pd.DataFrame, names: Sequence[str], axes: Any = None) -> A
     return fig
 
 
-def _save(fig: Any, out_dir: Path, stem: str) -> list[Path]:
-    """PNG and PDF of ``fig``, written atomically, without dates (byte-stable)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for fmt, extra in (("png", {"dpi": 130}), ("pdf", {})):
-        buf = io.BytesIO()
-        fig.savefig(buf, format=fmt, bbox_inches="tight", metadata=_STABLE_METADATA[fmt], **extra)
-        path = out_dir / f"{stem}.{fmt}"
-        atomic_write_bytes(path, buf.getvalue())
-        paths.append(path)
-    plt.close(fig)
-    return paths
-
-
 def gaps_percent(rows: pd.DataFrame, instances: Sequence[Instance],
                  refs: pd.DataFrame) -> pd.DataFrame:  # fmt: skip
     """The finished runs with their reference and gap (:func:`grassland.app.report.load.gaps`),
@@ -257,13 +241,13 @@ def write_all(
         fig = plot_ecdf(g, algorithms, axis)
         fig.suptitle(f"Runs that reached the target within a budget of {axis}", fontsize=10)
         fig.tight_layout(rect=(0, 0.06, 1, 0.95))
-        written += _save(fig, out_dir, f"ecdf_{axis}")
+        written += save_figure(fig, out_dir, f"ecdf_{axis}")
     fig = plot_fixed_budget(g, algorithms)
     fig.suptitle("Gap of the best-so-far: median and 25-75 % band over runs", fontsize=10)
     fig.tight_layout(rect=(0, 0.06, 1, 0.95))
-    written += _save(fig, out_dir, "fixed_budget")
+    written += save_figure(fig, out_dir, "fixed_budget")
     fig = plot_gap_boxes(g, algorithms)
     fig.suptitle("Final gap of every run to the reference", fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    written += _save(fig, out_dir, "gap_boxplots")
+    written += save_figure(fig, out_dir, "gap_boxplots")
     return written

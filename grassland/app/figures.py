@@ -44,19 +44,32 @@ def _style(name: str, names: Sequence[str]) -> dict[str, Any]:
 
 #: Metadata left out of the files so that the same data give the same bytes (no dates).
 _STABLE_METADATA = {"png": {"Software": None}, "pdf": {"CreationDate": None, "Producer": None}}
+#: Resolution of every PNG the suite draws.
+PNG_DPI = 130
 
 
-def _save(fig: Any, out_dir: Path, stem: str) -> list[Path]:
-    """PNG and PDF of ``fig``, each written atomically and byte-stable for the same figure."""
+def figure_bytes(fig: Any, fmt: str) -> bytes:
+    """``fig`` as ``fmt`` (``png`` or ``pdf``) bytes, tight, without embedded dates: the same
+    figure gives the same bytes."""
+    extra = {"dpi": PNG_DPI} if fmt == "png" else {}
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, bbox_inches="tight", metadata=_STABLE_METADATA[fmt], **extra)
+    return buf.getvalue()
+
+
+def save_figure(fig: Any, out_dir: Path, stem: str,
+                formats: Sequence[str] = ("png", "pdf")) -> list[Path]:  # fmt: skip
+    """The one figure writer of the suite: ``out_dir/stem.{png,pdf}``, each written atomically
+    and byte-stable (:func:`figure_bytes`); closes ``fig``. Returns the paths written."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for fmt, extra in (("png", {"dpi": 130}), ("pdf", {})):
-        buf = io.BytesIO()
-        fig.savefig(buf, format=fmt, bbox_inches="tight", metadata=_STABLE_METADATA[fmt], **extra)
-        path = out_dir / f"{stem}.{fmt}"
-        atomic_write_bytes(path, buf.getvalue())
-        paths.append(path)
-    plt.close(fig)
+    try:
+        for fmt in formats:
+            path = out_dir / f"{stem}.{fmt}"
+            atomic_write_bytes(path, figure_bytes(fig, fmt))
+            paths.append(path)
+    finally:
+        plt.close(fig)
     return paths
 
 
@@ -134,7 +147,7 @@ def convergence(sc: pd.DataFrame, names: Sequence[str], out_dir: Path) -> list[P
             fig.text(0.5, 0.01, "no run recorded a history", ha="center")
         fig.suptitle(f"Mean best-so-far against {kind}")
         fig.tight_layout(rect=(0, 0.06, 1, 0.96))
-        written += _save(fig, out_dir, f"convergence_{kind}")
+        written += save_figure(fig, out_dir, f"convergence_{kind}")
     return written
 
 
@@ -180,7 +193,7 @@ def paths(
         axes[0][0].text(0.5, 0.5, "no plan to draw", ha="center")
     fig.suptitle("Shortest and optimal paths (label id:sigma; marker size ~ sigma / capacity)")
     fig.tight_layout(rect=(0, 0, 1, 0.98))
-    return _save(fig, out_dir, "paths")
+    return save_figure(fig, out_dir, "paths")
 
 
 def performance_profile(g: pd.DataFrame, names: Sequence[str], out_dir: Path) -> list[Path]:
@@ -200,7 +213,7 @@ def performance_profile(g: pd.DataFrame, names: Sequence[str], out_dir: Path) ->
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     ax.set_title("Performance profile")
-    return _save(fig, out_dir, "performance_profile")
+    return save_figure(fig, out_dir, "performance_profile")
 
 
 def critical_difference(c: Campaign, out_dir: Path) -> list[Path]:
@@ -221,7 +234,7 @@ def critical_difference(c: Campaign, out_dir: Path) -> list[Path]:
         ax.set_title(f"Mean ranks over {f.blocks} instances (1 = most restored); Friedman "
                      f"p = {f.p:.2g}, Nemenyi CD = {f.cd:.2f}", fontsize=9, pad=22)  # fmt: skip
     fig.tight_layout()
-    return _save(fig, out_dir, "critical_difference")
+    return save_figure(fig, out_dir, "critical_difference")
 
 
 def write_all(c: Campaign, out_dir: Path) -> list[Path]:

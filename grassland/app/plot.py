@@ -14,7 +14,6 @@ never write files. :func:`command` writes the PNG atomically.
 from __future__ import annotations
 
 import argparse
-import io
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -118,10 +117,12 @@ def figure_png(inst: Instance, plan: tuple[list[int], list[int]] | None, title: 
     else:
         plot_plan(inst, plan[0], plan[1], ax)
     ax.set_title(title, fontsize=9)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=130, bbox_inches="tight", metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
+    from grassland.app.figures import figure_bytes
+
+    try:
+        return figure_bytes(fig, "png")
+    finally:
+        plt.close(fig)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
