@@ -140,6 +140,7 @@ def command(args: argparse.Namespace) -> int:
     from grassland.app.records import RunRecord
     from grassland.app.report.load import Campaign
     from grassland.app.report.names import ordered
+    from grassland.app.report.readme import all_figures, files_section
     from grassland.app.report.render import to_markdown, write_table
     from grassland.app.report.tables import build_tables
     from grassland.app.store import Store
@@ -195,6 +196,10 @@ def command(args: argparse.Namespace) -> int:
             written += write_table(t, args.out_dir / "tables")
         body = "\n".join(to_markdown(t) for t in tables)
         head = _head(label, instances, names, len(rows), refs)
+        figs = all_figures()
+        body += "\n### Figures\n\n" + "\n\n".join(
+            f"![{title}](figures/{stem}.png)" for stem, title in figs
+        ) + "\n\n" + files_section(tables, figs)  # fmt: skip
         atomic_write_text(args.out_dir / "README.md", head + "\n" + body)
         written.append(args.out_dir / "README.md")
         fig_dir = args.out_dir / "figures"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import math
 import subprocess
 import sys
@@ -75,7 +76,12 @@ def test_score_writes_gap_tables_for_outside_files(tmp_path, capsys):
     assert liar["restored"] < 10**6 and liar["seed"] == 7
     for stem in ("ecdf_evaluations", "fixed_budget", "gap_boxplots", "performance_profile"):
         assert (out / "figures" / f"{stem}.png").stat().st_size > 0
-    assert "Scored solutions" in (out / "README.md").read_text()
+    readme = (out / "README.md").read_text()
+    assert "Scored solutions" in readme
+    written = {str(p.relative_to(out)) for sub in ("tables", "figures")
+               for p in (out / sub).iterdir()}  # fmt: skip
+    linked = set(re.findall(r"\]\(((?:tables|figures)/[^)]+)\)", readme))
+    assert written == linked, written ^ linked  # every file written is listed, nothing else
 
 
 def test_score_counts_broken_files_and_exits_1(tmp_path, capsys):
