@@ -134,6 +134,8 @@ def test_export_csv_reads_back_with_identical_numbers(store_path, tmp_path):
                       & (points["instance"] == r.instance)]  # fmt: skip
         want = (r.history or {}).get("evaluations") or []
         assert mine[["evaluations", "best"]].to_numpy().tolist() == want
+        if r.algorithm == "coop-dp":  # a built-in: timed points, read back exactly
+            assert want and mine["seconds"].tolist() == r.history["seconds"]
 
 
 def test_export_ioh_parses_with_the_documented_parser(store_path, tmp_path):
