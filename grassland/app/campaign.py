@@ -567,7 +567,9 @@ def _report(args: argparse.Namespace, rows: Any, instances: Sequence[Instance],
     from grassland.app import anytime_figures, report, sources
     from grassland.app.report.readme import embed_in_readme, write_results_readme
 
-    refs = sources.find_references(instances, sources.reference_dirs(args.out_dir, args.exact_dir))
+    files, _ = _instance_files(args)  # their clone's results/exact is searched too
+    ref_dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
+    refs = sources.find_references(instances, ref_dirs)
     out = args.out_dir / label
     camp = report.Campaign(label, rows, list(instances), refs, list(names), args.runs,
                            validate.seed(args.seed))

@@ -187,7 +187,8 @@ def command(args: argparse.Namespace) -> int:
     os.replace(tmp, db)  # a fresh store every time: a file removed from DIR leaves no row
     names = ordered(list(frame["algorithm"].unique())) if len(frame) else []
     label = args.name or args.out_dir.resolve().name
-    refs = sources.find_references(instances, sources.reference_dirs(args.out_dir, args.exact_dir))
+    ref_dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
+    refs = sources.find_references(instances, ref_dirs)
     written: list[Path] = []
     if names:
         camp = Campaign(label, frame, instances, refs, names)

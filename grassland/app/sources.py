@@ -88,13 +88,18 @@ def campaign_name(files: Sequence[Path]) -> str:
     return "custom"
 
 
-def reference_dirs(out_dir: Path, exact_dir: Path | None) -> list[Path]:
-    """``exact_dir`` when given; else ``OUT_DIR/exact`` and the shipped ``results/exact``."""
+def reference_dirs(out_dir: Path, exact_dir: Path | None,
+                   near: Sequence[Path] = ()) -> list[Path]:  # fmt: skip
+    """``exact_dir`` when given; else ``OUT_DIR/exact``, the ``results/exact`` of the clone that
+    holds each instance file of ``near`` (``REPO/instances/NAME.json`` -> ``REPO/results/exact``:
+    found from a plain wheel install too) and the shipped ``results/exact``."""
     if exact_dir is not None:
         return [exact_dir]
     dirs = [out_dir / "exact"]
-    if SHIPPED_EXACT.is_dir() and SHIPPED_EXACT.resolve() != dirs[0].resolve():
-        dirs.append(SHIPPED_EXACT)
+    beside = [Path(f).resolve().parent.parent / "results" / "exact" for f in near]
+    for d in [*beside, SHIPPED_EXACT]:
+        if d.is_dir() and all(d.resolve() != o.resolve() for o in dirs):
+            dirs.append(d)
     return dirs
 
 

@@ -9,7 +9,7 @@ from grassland.app.cli import main
 from grassland.core.errors import InputError
 from grassland.core.generator import generate
 from grassland.core.instance import read_instance, write_instance
-from tests.conftest import INSTANCES
+from tests.conftest import INSTANCES, ROOT
 
 
 def test_expand_files_folders_and_globs(tmp_path):
@@ -62,3 +62,22 @@ def test_compare_instances_flag(tmp_path, capsys, monkeypatch):
     assert main([*base, "--instances", str(d), "--set", "small"]) == 2
     assert main([*base, "--name", "x"]) == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_a_clone_beside_the_instances_gives_its_references(tmp_path, monkeypatch):
+    """A wheel install has no shipped results/exact; a clone's instances bring their own."""
+    monkeypatch.setattr(sources, "SHIPPED_EXACT", tmp_path / "not-installed")
+    clone = tmp_path / "clone"
+    (clone / "instances").mkdir(parents=True)
+    (clone / "results" / "exact").mkdir(parents=True)
+    inst = clone / "instances" / "small-s500-n8-i1.json"
+    inst.write_bytes((INSTANCES / inst.name).read_bytes())
+    solu = (ROOT / "results" / "exact" / "n8.solu").read_text()
+    (clone / "results" / "exact" / "n8.solu").write_text(solu)
+    out = tmp_path / "out"
+    assert sources.reference_dirs(out, None) == [out / "exact"]
+    dirs = sources.reference_dirs(out, None, [inst, inst])
+    assert dirs == [out / "exact", (clone / "results" / "exact").resolve()]
+    assert sources.reference_dirs(out, tmp_path, [inst]) == [tmp_path]  # --exact-dir wins
+    refs = sources.find_references([read_instance(inst)], dirs)
+    assert refs.loc["small-s500-n8-i1", "status"] == "optimal"
