@@ -1,5 +1,5 @@
-"""What a fresh (non-editable) install needs: every package folder in the wheel, every
-command's --help working."""
+"""What a fresh (non-editable) install needs: every package folder in the wheel (every command's
+--help: tests/app/test_cli.py)."""
 
 from __future__ import annotations
 
@@ -7,11 +7,7 @@ import tomllib
 
 import pytest
 
-from grassland.app.cli import main
 from tests.conftest import ROOT
-
-COMMANDS = ["solve", "verify", "generate", "compare", "exact-set", "score", "export", "plot",
-            "references", "field"]  # fmt: skip
 
 
 def test_every_package_folder_is_in_the_wheel() -> None:
@@ -24,13 +20,6 @@ def test_every_package_folder_is_in_the_wheel() -> None:
             rel = init.parent.relative_to(ROOT / top).parts
             found.add(".".join((dirs.get(top, top), *rel)))
     assert found and found <= listed, sorted(found - listed)
-
-
-@pytest.mark.parametrize("command", COMMANDS)
-def test_help_of_every_command(command: str, capsys) -> None:
-    assert main([command, "--help"]) == 0
-    out = capsys.readouterr()
-    assert out.out.startswith("usage: grassland") and "internal error" not in out.err
 
 
 @pytest.mark.slow  # builds the wheel (about 10 s)
