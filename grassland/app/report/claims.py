@@ -61,6 +61,12 @@ def combine(verdicts: Sequence[str]) -> str:
     return "mixed"
 
 
+def tally(oks: Sequence[bool]) -> str:
+    """``holds`` if every check passed, ``fails`` if none did, else ``mixed`` (``mixed`` when
+    there is no check)."""
+    return combine(["holds" if ok else "fails" for ok in oks])
+
+
 def _md(rows: list[list[str]], headers: list[str]) -> str:
     return tabulate(rows, headers=headers, tablefmt="pipe", disable_numparse=True)
 
@@ -111,6 +117,11 @@ class Claims:
             out.append(f"{sign}{star}")
         return out
 
+    def _section(self, key: str, verdict: str, title: str, rule: str, body: str) -> None:
+        """Record the verdict of claim ``key`` and its section: title, verdict and rule, body."""
+        self.verdicts[key] = verdict
+        self.sections.append(f"## {title}\n\nVerdict: **{verdict}** ({rule}).{body}")
+
     def _ours(self, rival: str, side: int) -> float | None:
         if self.ours is None or side not in self.ours.index or rival not in self.ours.columns:
             return None
@@ -128,12 +139,11 @@ class Claims:
             ours = [self._ours(r, s) for s in self.sides]
             rows.append([label(r), _range([p for p in paper if p is not None]), _range(ours),
                          " ".join(self._scope_results("chapbilm", r)), f"**{v}**"])  # fmt: skip
-        overall = combine(verdicts)
-        self.verdicts["noncooperative"] = overall
-        self.sections.append(
-            "## 1. CHAPBILM beats each noncooperative variant in every scenario\n\n"
-            f"Verdict: **{overall}** (holds when it holds against every variant).\n\n"
-            + _md(rows, ["rival", "paper: improvement %", "ours: improvement %",
+        self._section(
+            "noncooperative", combine(verdicts),
+            "1. CHAPBILM beats each noncooperative variant in every scenario",
+            "holds when it holds against every variant",
+            "\n\n" + _md(rows, ["rival", "paper: improvement %", "ours: improvement %",
                          f"per scenario ({', '.join(self.scopes)})", "verdict"])  # fmt: skip
             + "\n\nPer scenario: `>` CHAPBILM restores more on average, `<` less, `=` the same; "
             "`*` that scenario's paired Wilcoxon test is significant at 0.05 after Holm.\n"
@@ -160,13 +170,10 @@ class Claims:
                 ours.append(100.0 * (a - b) / b if a is not None and b else None)
             rows.append([f"{label(with_m)} vs {label(without)}", _range(paper), _range(ours),
                          " ".join(self._scope_results(with_m, without)), f"**{v}**"])  # fmt: skip
-        overall = combine(verdicts)
-        self.verdicts["mrels"] = overall
-        self.sections.append(
-            "## 2. MRELS improves PBIL\n\n"
-            f"Verdict: **{overall}** (holds when it holds in every pair with and without MRELS)."
-            "\n\n"
-            + _md(rows, ["pair (with vs without MRELS)", "paper: gain of the average %",
+        self._section(
+            "mrels", combine(verdicts), "2. MRELS improves PBIL",
+            "holds when it holds in every pair with and without MRELS",
+            "\n\n" + _md(rows, ["pair (with vs without MRELS)", "paper: gain of the average %",
                          "ours: gain of the average %",
                          f"per scenario ({', '.join(self.scopes)})", "verdict"])  # fmt: skip
             + "\n\nThe paper's gains are computed from its rounded averages (its Table "
@@ -180,7 +187,6 @@ class Claims:
         claimed = [f"{s}x{s}" for s in self.sides if s not in CHAILS_EXCEPT]
         scope = self.c.chails_scope[0]
         v = verdict(self.c.tests, "chapbilm", "chails", claimed, scope) if claimed else "mixed"
-        self.verdicts["chails"] = v
         rows = []
         for s, res in zip(self.sides, self._scope_results("chapbilm", "chails"), strict=True):
             key = ("chapbilm", "chails", f"{s}x{s}")
@@ -194,11 +200,11 @@ class Claims:
             t = self.c.tests.loc[key]
             joint = (f" Over the pairs of those scenarios: mean difference {t['mean diff']:+.2f}, "
                      f"p Holm = {t['p Holm']:.2g} (scope '{scope}' of `tables/wilcoxon`).")
-        self.sections.append(
-            "## 3. CHAPBILM beats CHAILS except at 500 and 900\n\n"
-            f"Verdict: **{v}** (judged on {', '.join(claimed) or 'no scenario'}; at 500 and 900 "
-            f"the paper finds the two comparable).{joint}\n\n"
-            + _md(rows, ["scenario", "the paper says", "paper: improvement %",
+        self._section(
+            "chails", v, "3. CHAPBILM beats CHAILS except at 500 and 900",
+            f"judged on {', '.join(claimed) or 'no scenario'}; at 500 and 900 the paper finds "
+            "the two comparable",
+            joint + "\n\n" + _md(rows, ["scenario", "the paper says", "paper: improvement %",
                          "ours: improvement %", "ours", "p Holm"])  # fmt: skip
             + "\n"
         )
@@ -214,14 +220,11 @@ class Claims:
             wins.append(better)
             rows.append([scen, p.instance, str(p.shortest.restored), str(p.optimal.restored),
                          "yes" if better else "no"])  # fmt: skip
-        v = "mixed" if not wins else ("holds" if all(wins) else
-                                      "fails" if not any(wins) else "mixed")  # fmt: skip
-        self.verdicts["paths"] = v
-        self.sections.append(
-            "## 4. The best path is not the shortest (the paper's Table 5)\n\n"
-            f"Verdict: **{v}** (holds when, in every scenario, the optimal plan restores more "
-            "than the shortest tour can with its best allocation).\n\n"
-            + _md(rows, ["scenario", "instance", "shortest tour, its exact allocation",
+        self._section(
+            "paths", tally(wins), "4. The best path is not the shortest (the paper's Table 5)",
+            "holds when, in every scenario, the optimal plan restores more than the shortest "
+            "tour can with its best allocation",
+            "\n\n" + _md(rows, ["scenario", "instance", "shortest tour, its exact allocation",
                          "optimal plan", "optimal restores more"])  # fmt: skip
             + "\n\nFrom `tables/paths`: the first instance of each scenario, the shortest tour "
             "the campaign produced, allocated exactly in its better direction (the most any "
@@ -242,17 +245,15 @@ class Claims:
                 within = pv * ov > 0 and 1 / FACTOR <= ov / pv <= FACTOR
                 ok.append(within)
                 cells.append(f"{pv:.1f} / {ov:.1f}" + ("" if within else " ✗"))
-            v = "mixed" if not ok else ("holds" if all(ok) else
-                                        "fails" if not any(ok) else "mixed")  # fmt: skip
+            v = tally(ok)
             verdicts.append(v)
             rows.append([label(r), *cells, f"**{v}**"])
-        overall = combine(verdicts)
-        self.verdicts["improvement"] = overall
-        self.sections.append(
-            "## 5. The improvement percentages (the paper's Table 6)\n\n"
-            f"Verdict: **{overall}** (per rival: holds when ours is within a factor {FACTOR:g} "
-            "of the paper's, with the same sign, in every scenario).\n\n"
-            + _md(rows, ["rival", *(f"{s}x{s} paper / ours" for s in self.sides), "verdict"])
+        self._section(
+            "improvement", combine(verdicts),
+            "5. The improvement percentages (the paper's Table 6)",
+            f"per rival: holds when ours is within a factor {FACTOR:g} of the paper's, with the "
+            "same sign, in every scenario",
+            "\n\n" + _md(rows, ["rival", *(f"{s}x{s} paper / ours" for s in self.sides), "verdict"])
             + "\n\n`✗`: outside the factor. Improvement = 100 (avg CHAPBILM - avg rival) / avg "
             "rival, from unrounded averages (`tables/improvement`).\n"
         )
