@@ -6,6 +6,7 @@ Usage (from the repository root, with the project's virtual environment)::
     python benchmarks/readings.py table
     python benchmarks/readings.py speed --old-tree PATH [--rounds 3] [--repeats 3]
     python benchmarks/readings.py estimate [--seeds 2]
+    python benchmarks/readings.py unseen [--runs 5] [--seeds 101,102,103,104,105] [--work DIR]
 
 ``runs`` runs every algorithm under every reading on the 30 ``paper`` instances (``--runs`` runs
 each, seeds from the campaign's seed derivation, so run ``r`` of an instance has the same seed for
@@ -17,6 +18,13 @@ changed fields is not repeated: it is the same run as under the base reading and
 CHAPBILM's average over each rival's average), the within-instance SDs next to the paper's, and
 CHAPBILM's mean gap to the certified optima (``results/exact/paper.csv``); it scores each reading
 against the paper and writes ``results/bench/readings.md`` and ``readings_table.csv``.
+
+``unseen`` generates instances the suite has never seen (the paper's generator, N = 15, the six
+scenarios, generator seeds not shipped: the shipped sets use 1-5), certifies their optima with
+``exact`` (labelling), runs ``grassland compare`` on them at the defaults (store, tables and
+claims under ``--work``, default ``/tmp/grassland-unseen-UID``, never under ``results/``) and
+compares its ``claims.md`` verdicts with the committed ``results/paper/claims.md``: writes
+``results/bench/readings_unseen.md`` and ``readings_unseen.csv``.
 
 ``speed`` times one CHAPBILM run at the paper's parameters with this tree's code and with an old
 tree's code (``--old-tree``: a checkout of commit b0bd558, e.g. ``git worktree add ../old
@@ -127,7 +135,7 @@ def cmd_runs(args: argparse.Namespace) -> None:
     canonical: dict[tuple[Any, ...], str] = {}
     todo: list[tuple[str, str, dict[str, Any], int, int]] = []
     todo_keys: set[tuple[Any, ...]] = set()
-    for rd in readings:
+    for rd in READINGS:  # in READINGS' order, so a reading run alone still shares earlier runs
         for alg in ALGORITHMS:
             eff = effective(alg, READINGS[rd])
             canonical.setdefault((alg, eff), rd)
@@ -278,7 +286,9 @@ def build_table() -> tuple[Any, Any, Any]:
         degenerate = ", ".join(sorted(flat[flat == 0].index))
         sd_err = float(np.abs(np.log((pos["ours_sd"] + 0.05) / pos["paper_sd"])).mean())
         gr = runs[(runs["reading"] == rd) & (runs["algorithm"] == "chapbilm")]
-        gap = float((100 * (gr["optimum"] - gr["restored"]) / gr["optimum"]).mean())
+        gaps = 100 * (gr["optimum"] - gr["restored"]) / gr["optimum"]
+        gap = float(gaps.mean())
+        gap_by_side = gaps.groupby(gr["side"]).mean()
         evals = runs[(runs["reading"] == rd)].groupby("algorithm")["evaluations"].mean()
         secs = runs[(runs["reading"] == rd) & (runs["source"] == "run")]
         scores.append({"reading": rd, "admissible": not degenerate, "degenerate": degenerate,
@@ -288,6 +298,7 @@ def build_table() -> tuple[Any, Any, Any]:
                        "chapbilm_evals": evals.get("chapbilm"),
                        "chails_evals": evals.get("chails"),
                        "chapbilm_s": secs[secs["algorithm"] == "chapbilm"]["runtime_s"].mean(),
+                       **{f"gap_{int(k)}": float(v) for k, v in gap_by_side.items()},
                        })  # fmt: skip
     return imp, sds, pd.DataFrame(scores)
 
@@ -345,10 +356,19 @@ def cmd_table(args: argparse.Namespace) -> None:
             f"{s['chapbilm_gap_pct']:.2f} | {s['chapbilm_evals']:.3g} | "
             f"{s['chails_evals']:.3g} |"
         )
+    sides = sorted(imp["side"].unique())
+    lines += ["", "CHAPBILM's mean gap % to the certified optima (`results/exact/paper.csv`), per "
+              "reading and scenario (mean over the scenario's 5 instances x "
+              f"{n_runs} runs) and over the whole set:", "",
+              "| reading | " + " | ".join(str(s) for s in sides) + " | all 30 |",
+              "|---|" + "---|" * (len(sides) + 1)]  # fmt: skip
+    for _, s in scores.iterrows():
+        cells = [f"{s[f'gap_{side}']:.2f}" for side in sides]
+        lines.append(f"| {s['reading']} | " + " | ".join(cells)
+                     + f" | {s['chapbilm_gap_pct']:.2f} |")  # fmt: skip
     lines += ["", "Cells whose sign differs from the paper's, per reading:", ""]
     for _, s in scores.iterrows():
         lines.append(f"- {s['reading']}: {s['reversed'] or 'none'}")
-    sides = sorted(imp["side"].unique())
     for rd in scores["reading"]:
         lines += ["", f"## {rd}: {_describe(rd)}", "",
                   "Improvement % of CHAPBILM over each rival, ours / paper's:", "",
@@ -475,6 +495,201 @@ def cmd_speed(args: argparse.Namespace) -> None:
     print("\n".join(lines))
 
 
+# --- unseen instances --------------------------------------------------------------------------
+
+#: Generator seeds of the unseen set: the shipped sets use seeds 1-5 (grassland.core.generator).
+UNSEEN_SEEDS = (101, 102, 103, 104, 105)
+UNSEEN_NAME = "unseen"
+UNSEEN_MD = OUT / "readings_unseen.md"
+UNSEEN_CSV = OUT / "readings_unseen.csv"
+CLAIM_KEYS = ("noncooperative", "mrels", "chails", "paths", "improvement")
+
+
+def _work_dir(arg: str | None) -> Path:
+    return Path(arg) if arg else Path("/tmp") / f"grassland-unseen-{os.getuid()}"
+
+
+def unseen_instances(work: Path, seeds: Iterable[int]) -> list[Path]:
+    """Write the unseen set (N = 15, the six scenarios, ``seeds``) under ``work/instances``."""
+    from grassland.core.generator import SCENARIOS, SETS, generate
+    from grassland.core.instance import dumps_instance
+    from grassland.core.io import atomic_write_text
+
+    shipped = {s for _, seeds_of in SETS.values() for s in seeds_of}
+    seeds = list(seeds)
+    if shipped & set(seeds):
+        raise SystemExit(f"seeds {sorted(shipped & set(seeds))} are shipped; pick others")
+    folder = work / "instances"
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for side in SCENARIOS:
+        for seed in seeds:
+            inst = generate(side, 15, seed, UNSEEN_NAME)
+            path = folder / f"{inst.name}.json"
+            atomic_write_text(path, dumps_instance(inst))
+            paths.append(path)
+    return paths
+
+
+def unseen_optima(paths: list[Path], work: Path, time_limit: float) -> Path:
+    """Certify the optimum of every unseen instance (``exact``, labelling); the reference CSV."""
+    from grassland.app.exact_set import solve_record
+    from grassland.app.records import to_csv
+    from grassland.core.io import atomic_write_text
+
+    out = work / "results" / "exact" / f"{UNSEEN_NAME}-n15.csv"
+    if out.exists():
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    records = []
+    for path in paths:
+        start = time.perf_counter()
+        rec = solve_record(path, time_limit, 1, "labelling")
+        if rec.exact_status != "optimal" or not rec.feasible:
+            raise SystemExit(f"{path.stem}: not proven optimal ({rec.exact_status})")
+        print(f"{path.stem}: optimum {rec.restored} in {time.perf_counter() - start:.1f} s",
+              file=sys.stderr)  # fmt: skip
+        records.append(rec)
+    atomic_write_text(out, to_csv(records))
+    return out
+
+
+def claim_verdicts(claims_md: str) -> dict[tuple[str, str], str]:
+    """The verdicts of a ``claims.md``: ``(claim, "")`` for each claim, ``(claim, row)`` for each
+    comparison of claims 1, 2 and 5 (the rows of their tables)."""
+    import re
+
+    out: dict[tuple[str, str], str] = {}
+    section = ""
+    keys = dict(zip(("1", "2", "3", "4", "5"), CLAIM_KEYS, strict=True))
+    for line in claims_md.splitlines():
+        m = re.match(r"## (\d)\. ", line)
+        if m:
+            section = keys[m.group(1)]
+            continue
+        if line.startswith("## "):
+            section = ""
+            continue
+        m = re.match(r"Verdict: \*\*(\w+)\*\*", line)
+        if m and section:
+            out[(section, "")] = m.group(1)
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if section in ("noncooperative", "mrels", "improvement") and len(cells) > 2:
+            m = re.fullmatch(r"\*\*(\w+)\*\*", cells[-1])
+            if m:
+                out[(section, cells[0])] = m.group(1)
+    return out
+
+
+def _improvement(tables: Path) -> Any:
+    import pandas as pd
+
+    t = pd.read_csv(tables / "improvement.csv")
+    return t[t["Source"] == "ours"].drop(columns="Source").set_index("Scenario")
+
+
+def _gaps(tables: Path) -> Any:
+    import pandas as pd
+
+    g = pd.read_csv(tables / "gaps.csv")
+    return g.groupby("Algorithm", sort=False)["mean gap"].mean()
+
+
+def _wilcoxon_cell(tables: Path, comparison: str, scope: str) -> str:
+    import pandas as pd
+
+    w = pd.read_csv(tables / "wilcoxon.csv")
+    r = w[(w["Comparison"] == comparison) & (w["Scope"] == scope)]
+    if not len(r):
+        return "–"
+    r = r.iloc[0]
+    return f"{r['mean diff']:+.2f} (p Holm {r['p Holm']:.2g})"
+
+
+def cmd_unseen(args: argparse.Namespace) -> None:
+    """Instances the suite never saw: optima, a campaign at the defaults, its verdicts."""
+    import pandas as pd
+
+    from grassland.app.report.claims import CLAIM_NAMES
+
+    work = _work_dir(args.work)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    paths = unseen_instances(work, seeds)
+    t0 = time.perf_counter()
+    unseen_optima(paths, work, args.exact_time_limit)
+    exact_s = time.perf_counter() - t0
+    out_dir = work / "results"
+    cmd = [str(Path(sys.executable).parent / "grassland"), "compare",
+           "--instances", str(work / "instances"), "--name", UNSEEN_NAME,
+           "--runs", str(args.runs), "--jobs", str(args.jobs), "--out-dir", str(out_dir),
+           "--exact-dir", str(out_dir / "exact"), "--no-progress"]  # fmt: skip
+    print(" ".join(cmd), file=sys.stderr)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=ROOT)
+    campaign_s = time.perf_counter() - t0
+    mine = out_dir / UNSEEN_NAME
+    committed = ROOT / "results" / "paper"
+    ours = claim_verdicts((mine / "claims.md").read_text())
+    theirs = claim_verdicts((committed / "claims.md").read_text())
+    rows = []
+    for key in sorted(set(ours) | set(theirs), key=lambda k: (CLAIM_KEYS.index(k[0]), k[1])):
+        a, b = theirs.get(key, "–"), ours.get(key, "–")
+        rows.append({"claim": CLAIM_NAMES[key[0]], "comparison": key[1] or "(the claim)",
+                     "paper_set": a, "unseen_set": b, "same": a == b})  # fmt: skip
+    frame = pd.DataFrame(rows)
+    frame.to_csv(UNSEEN_CSV, index=False)
+    imp_a, imp_b = _improvement(committed / "tables"), _improvement(mine / "tables")
+    gap_a, gap_b = _gaps(committed / "tables"), _gaps(mine / "tables")
+    n_same = int(frame["same"].sum())
+    load = os.getloadavg()
+    lines = [
+        "# The paper's claims on instances the suite has never seen",
+        "",
+        f"`python -m benchmarks.readings unseen --runs {args.runs}`: {len(paths)} fresh "
+        f"instances from the paper's generator (N = 15, the six scenarios, generator seeds "
+        f"{', '.join(map(str, seeds))}; the shipped sets use seeds 1-5), their optima certified "
+        f"by `exact` (labelling, one thread: {exact_s:.0f} s for all, every one `optimal`), "
+        f"then `grassland compare` at the defaults ({args.runs} runs per instance and "
+        f"algorithm, campaign seed 2024, {args.jobs} process(es), {campaign_s:.0f} s wall; "
+        f"load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
+        f"{os.cpu_count()} cores). Store and tables under {work} (not committed). Its "
+        "claims.md verdicts against the committed `paper` campaign's (results/paper/claims.md, "
+        "30 instances x 30 runs):",
+        "",
+        f"{n_same} of {len(frame)} verdicts are the same.",
+        "",
+        "| claim | comparison | `paper` set (committed) | unseen set | same |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(f"| {r['claim']} | {r['comparison']} | {r['paper_set']} | "
+                     f"{r['unseen_set']} | {'yes' if r['same'] else '**no**'} |")  # fmt: skip
+    lines += ["", "Improvement % of CHAPBILM over each rival (tables/improvement), `paper` set / "
+              "unseen set:", ""]  # fmt: skip
+    cols = [c for c in imp_a.columns if c in imp_b.columns]
+    lines += ["| scenario | " + " | ".join(cols) + " |", "|---|" + "---|" * len(cols)]
+    for scen in imp_a.index:
+        if scen in imp_b.index:
+            cells = [f"{imp_a.loc[scen, c]:+.1f} / {imp_b.loc[scen, c]:+.1f}" for c in cols]
+            lines.append(f"| {scen} | " + " | ".join(cells) + " |")
+    lines += ["", "CHAPBILM against CHAILS (tables/wilcoxon: mean paired difference, p Holm), "
+              "`paper` set / unseen set:", "", "| scope | `paper` set | unseen set |",
+              "|---|---|---|"]  # fmt: skip
+    for scope in ["all", "without 500x500 and 900x900", *imp_a.index]:
+        a, b = (_wilcoxon_cell(d / "tables", "CHAPBILM vs CHAILS", scope)
+                for d in (committed, mine))  # fmt: skip
+        lines.append(f"| {scope} | {a} | {b} |")
+    lines += ["", "Mean gap % to the certified optimum (tables/gaps, mean over the instances), "
+              "`paper` set / unseen set:", "", "| algorithm | `paper` set | unseen set |",
+              "|---|---|---|"]  # fmt: skip
+    for alg in gap_a.index:
+        if alg in gap_b.index:
+            lines.append(f"| {alg} | {gap_a[alg]:.2f} | {gap_b[alg]:.2f} |")
+    UNSEEN_MD.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
 # --- campaign estimate -------------------------------------------------------------------------
 
 CAMPAIGN_ALGORITHMS = ("chapbilm", "chapbil", "chails", "ha-pbilm", "ha-pbil", "ha-ils",
@@ -560,10 +775,18 @@ def main(argv: Iterable[str] | None = None) -> None:
     s.add_argument("--repeats", type=int, default=3)
     e = sub.add_parser("estimate")
     e.add_argument("--seeds", type=int, default=2)
+    u = sub.add_parser("unseen")
+    u.add_argument("--runs", type=int, default=5)
+    u.add_argument("--jobs", type=int, default=1)
+    u.add_argument("--seeds", default=",".join(map(str, UNSEEN_SEEDS)),
+                   help="generator seeds (the shipped sets use 1-5)")
+    u.add_argument("--work", default=None,
+                   help="folder for the instances, optima, store and tables "
+                   "(default: /tmp/grassland-unseen-UID)")
+    u.add_argument("--exact-time-limit", type=float, default=600.0)
     args = p.parse_args(list(argv) if argv is not None else None)
-    {"runs": cmd_runs, "table": cmd_table, "speed": cmd_speed, "estimate": cmd_estimate}[
-        args.cmd
-    ](args)
+    {"runs": cmd_runs, "table": cmd_table, "speed": cmd_speed, "estimate": cmd_estimate,
+     "unseen": cmd_unseen}[args.cmd](args)  # fmt: skip
 
 
 if __name__ == "__main__":
