@@ -6,6 +6,7 @@ Usage (from the repository root, with the project's virtual environment)::
     python benchmarks/readings.py table
     python benchmarks/readings.py speed --old-tree PATH [--rounds 3] [--repeats 3]
     python benchmarks/readings.py estimate [--seeds 2]
+    python benchmarks/readings.py uniform [--samples 4000]
     python benchmarks/readings.py unseen [--runs 5] [--seeds 101,102,103,104,105] [--work DIR]
 
 ``runs`` runs every algorithm under every reading on the 30 ``paper`` instances (``--runs`` runs
@@ -604,7 +605,7 @@ def _wilcoxon_cell(tables: Path, comparison: str, scope: str) -> str:
     if not len(r):
         return "–"
     r = r.iloc[0]
-    return f"{r['mean diff']:+.2f} (p Holm {r['p Holm']:.2g})"
+    return f"{r['mean diff']:+.2f} (p Holm {r['p Holm']:.2g}, {r['result']})"
 
 
 def cmd_unseen(args: argparse.Namespace) -> None:
@@ -673,13 +674,16 @@ def cmd_unseen(args: argparse.Namespace) -> None:
         if scen in imp_b.index:
             cells = [f"{imp_a.loc[scen, c]:+.1f} / {imp_b.loc[scen, c]:+.1f}" for c in cols]
             lines.append(f"| {scen} | " + " | ".join(cells) + " |")
-    lines += ["", "CHAPBILM against CHAILS (tables/wilcoxon: mean paired difference, p Holm), "
-              "`paper` set / unseen set:", "", "| scope | `paper` set | unseen set |",
-              "|---|---|---|"]  # fmt: skip
-    for scope in ["all", "without 500x500 and 900x900", *imp_a.index]:
-        a, b = (_wilcoxon_cell(d / "tables", "CHAPBILM vs CHAILS", scope)
+    lines += ["", "Paired Wilcoxon tests (tables/wilcoxon: mean paired difference in restored "
+              "units, p after Holm), `paper` set / unseen set:", "",
+              "| comparison | scope | `paper` set | unseen set |", "|---|---|---|---|"]  # fmt: skip
+    tests = [(f"CHAPBILM vs {c}", "all") for c in cols]
+    tests += [("CHAPBILM vs CHAILS", "without 500x500 and 900x900"),
+              *(("CHAPBILM vs CHAILS", scen) for scen in imp_a.index)]  # fmt: skip
+    for comparison, scope in tests:
+        a, b = (_wilcoxon_cell(d / "tables", comparison, scope)
                 for d in (committed, mine))  # fmt: skip
-        lines.append(f"| {scope} | {a} | {b} |")
+        lines.append(f"| {comparison} | {scope} | {a} | {b} |")
     lines += ["", "Mean gap % to the certified optimum (tables/gaps, mean over the instances), "
               "`paper` set / unseen set:", "", "| algorithm | `paper` set | unseen set |",
               "|---|---|---|"]  # fmt: skip
@@ -687,6 +691,47 @@ def cmd_unseen(args: argparse.Namespace) -> None:
         if alg in gap_b.index:
             lines.append(f"| {alg} | {gap_a[alg]:.2f} | {gap_b[alg]:.2f} |")
     UNSEEN_MD.write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+# --- uniform samples --------------------------------------------------------------------------
+
+
+def cmd_uniform(args: argparse.Namespace) -> None:
+    """How often a uniform PBIL sample (the model at its start) is feasible, per scenario, on the
+    instance's certified optimal tour: why ``reject`` ends as ``drop`` on the ``paper`` set."""
+    import numpy as np
+    import pandas as pd
+
+    from grassland.core.evaluator import evaluate
+    from grassland.core.instance import read_instance
+
+    ref = pd.read_csv(ROOT / "results" / "exact" / "paper.csv").set_index("instance")
+    rng = np.random.default_rng(args.seed)
+    lines = [
+        "# Uniform PBIL samples on the `paper` set: how many are feasible",
+        "",
+        f"`python -m benchmarks.readings uniform --samples {args.samples} --seed {args.seed}`: "
+        f"per instance, {args.samples} allocations drawn as PBIL draws them from its initial "
+        "(uniform) model, sigma_i ~ U{1..c_i}, scored by the core evaluator on the instance's "
+        "certified optimal tour (`results/exact/paper.csv`). With none feasible, the model of "
+        "`infeasible=reject` or `drop` never learns (it learns only from feasible elites), so "
+        "every redraw is another uniform draw: `reject` ends as `drop`, whatever `redraws`.",
+        "",
+        "| scenario | c_i | samples | feasible |",
+        "|---|---|---|---|",
+    ]
+    for side in (500, 600, 700, 800, 900, 1000):
+        hits = total = 0
+        for name in [n for n in _instances() if n.startswith(f"paper-s{side}-")]:
+            inst = read_instance(ROOT / "instances" / f"{name}.json")
+            tour = [a - 1 for a in json.loads(ref.loc[name, "tour"])]  # ids -> indices
+            cap = inst.areas[0].capacity
+            for _ in range(args.samples):
+                hits += evaluate(inst, tour, rng.integers(1, cap + 1, len(tour))).feasible
+                total += 1
+        lines.append(f"| {side} | {cap} | {total} | {hits} |")
+    (OUT / "readings_uniform.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
@@ -775,6 +820,9 @@ def main(argv: Iterable[str] | None = None) -> None:
     s.add_argument("--repeats", type=int, default=3)
     e = sub.add_parser("estimate")
     e.add_argument("--seeds", type=int, default=2)
+    f = sub.add_parser("uniform")
+    f.add_argument("--samples", type=int, default=4000, help="per instance")
+    f.add_argument("--seed", type=int, default=0)
     u = sub.add_parser("unseen")
     u.add_argument("--runs", type=int, default=5)
     u.add_argument("--jobs", type=int, default=1)
@@ -786,7 +834,7 @@ def main(argv: Iterable[str] | None = None) -> None:
     u.add_argument("--exact-time-limit", type=float, default=600.0)
     args = p.parse_args(list(argv) if argv is not None else None)
     {"runs": cmd_runs, "table": cmd_table, "speed": cmd_speed, "estimate": cmd_estimate,
-     "unseen": cmd_unseen}[args.cmd](args)  # fmt: skip
+     "unseen": cmd_unseen, "uniform": cmd_uniform}[args.cmd](args)  # fmt: skip
 
 
 if __name__ == "__main__":
