@@ -594,7 +594,26 @@ def _gaps(tables: Path) -> Any:
     import pandas as pd
 
     g = pd.read_csv(tables / "gaps.csv")
+    g = g[g["Instance"] != "mean"]  # per instance only (not the means per scenario and of all)
     return g.groupby("Algorithm", sort=False)["mean gap"].mean()
+
+
+def _factor_cells(imp: Any) -> dict[str, int]:
+    """Count claim 5's cells by where ours lies against the paper's (factor 2, same sign)."""
+    from grassland.app import paper_numbers
+    from grassland.app.report.claims import FACTOR
+    from grassland.app.report.names import label
+
+    n = {"in": 0, "low": 0, "high": 0}
+    for rival, by_side in paper_numbers.IMPROVEMENT.items():
+        for side, pv in by_side.items():
+            scen, col = f"{side}x{side}", label(rival)
+            if scen not in imp.index or col not in imp.columns:
+                continue
+            ratio = float(imp.loc[scen, col]) / pv
+            key = "in" if 1 / FACTOR <= ratio <= FACTOR else "low" if ratio < 1 / FACTOR else "high"
+            n[key] += 1  # "low" includes the opposite sign
+    return n
 
 
 def _wilcoxon_cell(tables: Path, comparison: str, scope: str) -> str:
@@ -617,10 +636,16 @@ def cmd_unseen(args: argparse.Namespace) -> None:
     work = _work_dir(args.work)
     seeds = [int(s) for s in args.seeds.split(",")]
     paths = unseen_instances(work, seeds)
+    out_dir = work / "results"
+    # wall times of the steps, kept with the work folder: a step found done is not timed again
+    timings_file = work / "timings.json"
+    timings = json.loads(timings_file.read_text()) if timings_file.exists() else {}
+    fresh = not (out_dir / "exact" / f"{UNSEEN_NAME}-n15.csv").exists()
     t0 = time.perf_counter()
     unseen_optima(paths, work, args.exact_time_limit)
-    exact_s = time.perf_counter() - t0
-    out_dir = work / "results"
+    if fresh:
+        timings["exact_s"] = time.perf_counter() - t0
+    fresh = not (out_dir / "campaign" / "runs.sqlite").exists()
     cmd = [str(Path(sys.executable).parent / "grassland"), "compare",
            "--instances", str(work / "instances"), "--name", UNSEEN_NAME,
            "--runs", str(args.runs), "--jobs", str(args.jobs), "--out-dir", str(out_dir),
@@ -628,7 +653,12 @@ def cmd_unseen(args: argparse.Namespace) -> None:
     print(" ".join(cmd), file=sys.stderr)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, cwd=ROOT)
-    campaign_s = time.perf_counter() - t0
+    if fresh:
+        timings["campaign_s"] = time.perf_counter() - t0
+        timings["load"] = list(os.getloadavg())
+    timings_file.write_text(json.dumps(timings))
+    exact_s, campaign_s = timings.get("exact_s", float("nan")), timings["campaign_s"]
+    load = timings["load"]
     mine = out_dir / UNSEEN_NAME
     committed = ROOT / "results" / "paper"
     ours = claim_verdicts((mine / "claims.md").read_text())
@@ -643,14 +673,14 @@ def cmd_unseen(args: argparse.Namespace) -> None:
     imp_a, imp_b = _improvement(committed / "tables"), _improvement(mine / "tables")
     gap_a, gap_b = _gaps(committed / "tables"), _gaps(mine / "tables")
     n_same = int(frame["same"].sum())
-    load = os.getloadavg()
     lines = [
         "# The paper's claims on instances the suite has never seen",
         "",
         f"`python -m benchmarks.readings unseen --runs {args.runs}`: {len(paths)} fresh "
         f"instances from the paper's generator (N = 15, the six scenarios, generator seeds "
         f"{', '.join(map(str, seeds))}; the shipped sets use seeds 1-5), their optima certified "
-        f"by `exact` (labelling, one thread: {exact_s:.0f} s for all, every one `optimal`), "
+        f"by `exact` (labelling, one thread: {exact_s:.0f} s wall for all, every one "
+        "`optimal`), "
         f"then `grassland compare` at the defaults ({args.runs} runs per instance and "
         f"algorithm, campaign seed 2024, {args.jobs} process(es), {campaign_s:.0f} s wall; "
         f"load average at the end {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} on "
@@ -674,6 +704,13 @@ def cmd_unseen(args: argparse.Namespace) -> None:
         if scen in imp_b.index:
             cells = [f"{imp_a.loc[scen, c]:+.1f} / {imp_b.loc[scen, c]:+.1f}" for c in cols]
             lines.append(f"| {scen} | " + " | ".join(cells) + " |")
+    lines += ["", "Claim 5's cells (rival x scenario with a paper number) where our improvement "
+              "is within a factor 2 of the paper's, below half of it (or of the opposite sign), "
+              "or above double:", "",
+              "| set | within | below half | above double |", "|---|---|---|---|"]  # fmt: skip
+    for title, imp in (("`paper` set", imp_a), ("unseen set", imp_b)):
+        n = _factor_cells(imp)
+        lines.append(f"| {title} | {n['in']} | {n['low']} | {n['high']} |")
     lines += ["", "Paired Wilcoxon tests (tables/wilcoxon: mean paired difference in restored "
               "units, p after Holm), `paper` set / unseen set:", "",
               "| comparison | scope | `paper` set | unseen set |", "|---|---|---|---|"]  # fmt: skip
@@ -690,6 +727,22 @@ def cmd_unseen(args: argparse.Namespace) -> None:
     for alg in gap_a.index:
         if alg in gap_b.index:
             lines.append(f"| {alg} | {gap_a[alg]:.2f} | {gap_b[alg]:.2f} |")
+    # the generator draws a layout from its seed alone and scales it by the side: each set is
+    # 5 layouts x 6 scenarios, so the sizes hang on 5 layouts
+    lines += ["", "Mean gap % per layout (generator seed; the side only scales a seed's layout, "
+              "so each set holds 5 layouts, each in the six scenarios), mean over its 6 "
+              "instances:", ""]  # fmt: skip
+    for title, folder in (("`paper` set", committed), ("unseen set", mine)):
+        g = pd.read_csv(folder / "tables" / "gaps.csv")
+        g = g[g["Instance"] != "mean"].copy()
+        g["layout"] = g["Instance"].str.rsplit("-i", n=1).str[1].astype(int)
+        piv = g.pivot_table(index="Algorithm", columns="layout", values="mean gap", sort=False)
+        lay = list(piv.columns)
+        lines += [f"{title}:", "", "| algorithm | " + " | ".join(f"seed {x}" for x in lay) + " |",
+                  "|---|" + "---|" * len(lay)]  # fmt: skip
+        for alg in piv.index:
+            lines.append(f"| {alg} | " + " | ".join(f"{piv.loc[alg, x]:.2f}" for x in lay) + " |")
+        lines.append("")
     UNSEEN_MD.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
