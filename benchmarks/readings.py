@@ -25,7 +25,8 @@ scenarios, generator seeds not shipped: the shipped sets use 1-5), certifies the
 ``exact`` (labelling), runs ``grassland compare`` on them at the defaults (store, tables and
 claims under ``--work``, default ``/tmp/grassland-unseen-UID``, never under ``results/``) and
 compares its ``claims.md`` verdicts with the committed ``results/paper/claims.md``: writes
-``results/bench/readings_unseen.md`` and ``readings_unseen.csv``.
+``results/bench/readings_unseen.md``, ``readings_unseen.csv`` and the optima,
+``readings_unseen_optima.csv``.
 
 ``speed`` times one CHAPBILM run at the paper's parameters with this tree's code and with an old
 tree's code (``--old-tree``: a checkout of commit b0bd558, e.g. ``git worktree add ../old
@@ -642,7 +643,8 @@ def cmd_unseen(args: argparse.Namespace) -> None:
     timings = json.loads(timings_file.read_text()) if timings_file.exists() else {}
     fresh = not (out_dir / "exact" / f"{UNSEEN_NAME}-n15.csv").exists()
     t0 = time.perf_counter()
-    unseen_optima(paths, work, args.exact_time_limit)
+    optima = unseen_optima(paths, work, args.exact_time_limit)
+    (OUT / "readings_unseen_optima.csv").write_text(optima.read_text())  # the record, committed
     if fresh:
         timings["exact_s"] = time.perf_counter() - t0
     fresh = not (out_dir / "campaign" / "runs.sqlite").exists()
