@@ -157,3 +157,21 @@ def test_the_recomputation_notices_a_changed_table(tmp_path: Path) -> None:
     after, _ = recompute(tmp_path)
     claim = "CHAPBILM beats CHAILS except at 500 and 900"
     assert before[claim] == "holds" and after[claim] == "mixed"
+
+
+@pytest.mark.parametrize("folder", CAMPAIGNS, ids=[p.name for p in CAMPAIGNS])
+def test_the_unseen_benchmark_reads_the_verdicts_the_page_shows(folder: Path) -> None:
+    """``benchmarks.readings unseen`` compares verdicts it parses from two claims.md pages: its
+    parser must find every verdict this module finds, and the same ones."""
+    from benchmarks.readings import CLAIM_KEYS, claim_verdicts
+
+    text = (folder / "claims.md").read_text()
+    summary, rows = shown(text)
+    parsed = claim_verdicts(text)
+    names = list(summary)  # the summary lists the claims in order 1-5
+    assert {(CLAIM_KEYS[i], ""): v for i, v in enumerate(summary.values())} == {
+        k: v for k, v in parsed.items() if k[1] == ""
+    }
+    number = {"noncooperative": "1", "mrels": "2", "improvement": "5"}
+    assert {(number[k], row): v for (k, row), v in parsed.items() if row} == rows
+    assert len(names) == 5
