@@ -60,7 +60,8 @@ def add_run_limits(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--memory-limit", default=None, metavar="SIZE",
         help="memory one run may claim, e.g. 4G or 512M (default: "
-        f"{100 * validate.DEFAULT_MEMORY_SHARE:.0f} %% of physical memory); 'none' for no limit",
+        f"{100 * validate.DEFAULT_MEMORY_SHARE:.0f} %% of physical memory, shared by the runs "
+        "at once); 'none' for no limit",
     )  # fmt: skip
     p.add_argument("--force", action="store_true", help="replace read-only output files")
 

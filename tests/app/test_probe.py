@@ -697,9 +697,7 @@ CASES += [
          0, "restored .* \\(feasible", files={"i.json": GOOD}, check=_feasible, marks=marks)
     for alg, marks in [
         ("greedy", ()), ("ortools-dp", ()), ("exact", (pytest.mark.slow,)), ("ortools-pbilm", ()),
-        ("chapbilm", ()), ("ha-ils", ()),
-        ("coop-dp", (pytest.mark.xfail(strict=False, reason="coop-dp's own stopping (heuristics/, "
-                     "the readings helper): with a tiny limit it reports no plan"),)),
+        ("chapbilm", ()), ("ha-ils", ()), ("coop-dp", ()),
     ]
 ] + [
     Case("time limit", "a kernel deaf to signals is stopped at the hard limit",
