@@ -20,7 +20,10 @@ batteries are far too small for N >= 50: nothing would be feasible). Runs happen
 load average is written beside the tables.
 
 Writes ``time_limits.csv``, ``time_limits_ctrl_c.csv`` and ``time_limits.md`` into ``out_dir``.
-Usage: ``python -m benchmarks --only time_limits`` (``--quick``: N = 50, one limit).
+Usage: ``python -m benchmarks --only time_limits`` (``--quick``: N = 50, one limit);
+``python -m benchmarks.time_limits results/bench --algorithms coop-dp`` re-runs only those
+algorithms and replaces their rows in the CSV files already there (the header then gives the load
+of both measurements).
 """
 
 from __future__ import annotations
@@ -143,6 +146,9 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
         f"{meta['seconds']} s in all.",
         "",
     ]
+    if "earlier" in meta:  # a partial re-run: the rows of the others are the earlier ones
+        lines[-2] = "Re-measured (" + meta["only"] + ") " + lines[-2][len("Measured ") :]
+        lines[-2:-2] = [meta["earlier"], ""]
     for (n, cap), part in df.groupby(["n", "capacity"], sort=True):
         lines += [f"## N = {n}, capacity {cap:,}", ""]
         limits = sorted(part["time_limit_s"].unique())
@@ -164,9 +170,17 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
         "",
         f"{len(df)} runs; {int(df['within'].sum())} back within the slack, {len(bad)} over. "
         f"{len(killed)} killed by the guard (the algorithm did not stop by itself): "
-        + (", ".join(sorted({f"{a} (N = {n})" for a, n in zip(killed["algorithm"], killed["n"],
-                                                               strict=True)}))  # fmt: skip
-           or "none")
+        + (
+            ", ".join(
+                sorted(
+                    {
+                        f"{a} (N = {n})"
+                        for a, n in zip(killed["algorithm"], killed["n"], strict=True)
+                    }
+                )
+            )  # fmt: skip
+            or "none"
+        )
         + ".",
         "",
         "## Ctrl-C",
@@ -183,10 +197,10 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
     return "\n".join(lines)
 
 
-def run(out_dir: Path, quick: bool = False) -> pd.DataFrame:
+def run(out_dir: Path, quick: bool = False, only: list[str] | None = None) -> pd.DataFrame:
     sizes = (50,) if quick else SIZES
     limits = (1.0,) if quick else LIMITS
-    names = list(algorithms.REGISTRY)
+    names = list(algorithms.REGISTRY) if only is None else only
     load_before = _load()
     start = time.perf_counter()
     rows = []
@@ -211,6 +225,8 @@ def run(out_dir: Path, quick: bool = False) -> pd.DataFrame:
             ctrl_rows.append(row)
             print(f"  ctrl-c {name}: {row}", flush=True)
     ctrl = pd.DataFrame(ctrl_rows)
+    if only is not None:  # keep the other algorithms' rows from the earlier measurement
+        df, ctrl = _merge(out_dir, df, ctrl, names)
     meta = {
         "date": time.strftime("%Y-%m-%d"),
         "load_before": load_before,
@@ -218,13 +234,45 @@ def run(out_dir: Path, quick: bool = False) -> pd.DataFrame:
         "seconds": f"{time.perf_counter() - start:.0f}",
         "ctrl_n": str(ctrl_n),
     }
+    if only is not None:  # the earlier measurement's line, then this one's
+        earlier = [
+            line
+            for line in (out_dir / "time_limits.md").read_text().splitlines()
+            if line.startswith(("Measured ", "Re-measured "))
+            and not line.startswith(f"Re-measured ({', '.join(names)})")
+        ]
+        meta["earlier"] = "\n\n".join(earlier)
+        meta["only"] = ", ".join(names)
     df.to_csv(out_dir / "time_limits.csv", index=False)
     ctrl.to_csv(out_dir / "time_limits_ctrl_c.csv", index=False)
     (out_dir / "time_limits.md").write_text(_markdown(df, ctrl, meta))
     return df
 
 
+def _merge(
+    out_dir: Path, df: pd.DataFrame, ctrl: pd.DataFrame, names: list[str]
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The earlier rows of the other algorithms, in registry order, with the new rows."""
+    order = {name: k for k, name in enumerate(algorithms.REGISTRY)}
+    merged = []
+    for new, file in ((df, "time_limits.csv"), (ctrl, "time_limits_ctrl_c.csv")):
+        old = pd.read_csv(out_dir / file)
+        both = pd.concat([old[~old["algorithm"].isin(names)], new], ignore_index=True)
+        keys = ["n", "capacity"] if "n" in both.columns else []
+        both["_order"] = both["algorithm"].map(order)
+        merged.append(both.sort_values([*keys, "_order"], kind="stable").drop(columns="_order"))
+    return merged[0].reset_index(drop=True), merged[1].reset_index(drop=True)
+
+
 if __name__ == "__main__":
-    out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("results/bench")
-    out.mkdir(parents=True, exist_ok=True)
-    run(out, quick="--quick" in sys.argv)
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.time_limits")
+    ap.add_argument("out_dir", nargs="?", default="results/bench", type=Path)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--algorithms", default=None, help="re-run only these (comma-separated)")
+    ns = ap.parse_args()
+    ns.out_dir.mkdir(parents=True, exist_ok=True)
+    run(
+        ns.out_dir, quick=ns.quick, only=None if ns.algorithms is None else ns.algorithms.split(",")
+    )

@@ -186,6 +186,9 @@ class Instance:
         set_(self, "skipped", skipped)
         if not (math.isfinite(self.k) and np.isfinite(self.unit_energy).all()):
             raise InputError("uav/seeding: constants too large to compute with")
+        if self.k <= 0:  # positive constants whose product underflows (gravity 1e-164)
+            raise InputError("uav: constants too small to compute with (the flight coefficient "
+                             "k underflows to 0)")  # fmt: skip
         # the dearest conceivable plan (every area full, every leg the longest, all seeds on
         # board) must have a finite energy, or feasibility would be decided by an overflow
         with np.errstate(over="ignore", invalid="ignore"):
