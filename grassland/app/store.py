@@ -305,11 +305,15 @@ def _check(con: sqlite3.Connection, path: Path) -> int:
         raise InputError(f"run store {path}: not a grassland run store (tables: "
                          f"{', '.join(sorted(tables))}); the file is left as it is")  # fmt: skip
     meta = dict(con.execute("SELECT key, value FROM meta").fetchall())
-    version = int(meta.get("schema_version", 0) or 0)
+    try:
+        version = int(meta.get("schema_version", 0) or 0)
+    except (TypeError, ValueError):  # text where the number was: a damaged meta table
+        version = -1
     cols = [str(r[1]) for r in con.execute("PRAGMA table_info(runs)")]
     expected = {1: ["id", *_V1_COLUMNS], SCHEMA_VERSION: ["id", *HEADER, "checksum"]}
     if version not in expected:
-        raise InputError(f"run store {path}: schema version {version} is not one this grassland "
+        shown = meta.get("schema_version") if version < 0 else version
+        raise InputError(f"run store {path}: schema version {shown} is not one this grassland "
                          f"reads (1 or {SCHEMA_VERSION}); the file is left as it is")  # fmt: skip
     if cols != expected[version]:
         raise InputError(f"run store {path}: its runs table does not have the columns of "

@@ -178,6 +178,12 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
     elif target == "grassland.baselines.noncooperative:solve":
         from grassland.baselines.noncooperative import parse_settings
 
+        if kwargs.get("allocation") == "dp" and "max_evaluations" in params:
+            # one exact allocation per direction: nothing to budget, so refused (as by greedy
+            # and exact) rather than accepted and ignored
+            raise InputError(
+                "takes no max_evaluations (one exact allocation per direction: nothing to budget)"
+            )
         parse_settings(kwargs, limit)
     elif target == "grassland.heuristics.coop_dp:solve":
         from grassland.heuristics.params import CoopDPParams

@@ -175,6 +175,10 @@ def check_writable(path: str | Path, what: str = "") -> None:
     folder = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise InputError(f"{label}: is a directory, expected a file name")
+    if p.exists() and not p.is_file():
+        # a device, pipe or socket: the atomic rename would replace the node itself (as root,
+        # --out /dev/full replaced the device with a regular file)
+        raise InputError(f"{label}: exists and is not a regular file (a device, pipe or socket)")
     if not folder.is_dir():
         if folder.exists():
             raise InputError(f"{label}: {folder} is not a folder")

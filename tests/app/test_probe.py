@@ -724,6 +724,221 @@ CASES += [
     Case("good run", "help", ["--help"], 0, "usage: grassland"),
 ]
 
+# --- a fresh probe (second session): cases the table above did not hold ------------------------
+# Tried by hand first (/tmp script, then here); the ones that failed are named in the commit.
+
+
+def _sql(*statements: str) -> Callable[[Path], None]:
+    """A good store, then ``statements`` run on it directly (the damage)."""
+
+    def setup(tmp: Path) -> None:
+        db = tmp / "runs.sqlite"
+        _good_store(db)
+        con = sqlite3.connect(db)
+        for s in statements:
+            con.execute(s)
+        con.commit()
+        con.close()
+
+    return setup
+
+
+def _sol_for(inst_name: str, **changes: Any) -> str:
+    return _sol(instance=inst_name, **changes)
+
+
+def _spaced(tmp: Path) -> None:
+    folder = tmp / "my files" / "grassland ünï"
+    folder.mkdir(parents=True)
+    (folder / "the instance.json").write_text(GOOD)
+
+
+UNICODE = "草地-αβ 😀"
+FRESH_FILE_CASES = [
+    ("capacity 9.22e18", doc(put("areas", 0, "capacity", 9.22e18)),
+     "capacity: too large, at most 1000000"),
+    ("capacity 2**63", doc(put("areas", 0, "capacity", 2**63)), "capacity: too large"),
+    ("capacity -1", doc(put("areas", 0, "capacity", -1)), "capacity: must be >= 1"),
+    ("capacity 1e999 (inf)", tok("areas", 0, "capacity", "1e999"), "must be a finite number"),
+    ("area id 2**63 + 1", doc(put("areas", 0, "id", 2**63 + 1)), "up to 1000000000, got 9223"),
+    ("area id 2**64", doc(put("areas", 1, "id", 2**64)), r"areas\[1\]\.id: expected a positive"),
+    ("area null", doc(put("areas", 2, None)), r"areas\[2\]: expected an object"),
+    ("degradation NaN", tok("areas", 0, "degradation", "NaN"), "NaN is not a valid number"),
+    ("seeding photo energy NaN", tok("seeding", "photo_energy", "NaN"), "NaN is not a valid"),
+    ("seeding photo energy -1", doc(put("seeding", "photo_energy", -1)),
+     "seeding.photo_energy: must be >= 0"),
+    ("seeding gamma -1", doc(put("seeding", "gamma", -1)), "seeding.gamma: must be"),
+    ("uav gravity 1e-164 (k underflows)", doc(put("uav", "gravity", 1.2818808489428304e-164)),
+     "too small to compute with"),
+    ("uav air density 0", doc(put("uav", "air_density", 0)), "uav.air_density: must be > 0"),
+    ("uav rotors true", doc(put("uav", "rotors", True)), "uav.rotors: expected a number, got b"),
+    ("uav rotors a string", doc(put("uav", "rotors", "4")), "uav.rotors: expected"),
+    ("base missing", doc(drop("base")), "base: missing field"),
+    ("base empty", doc(put("base", {})), r"base\.x: missing field"),
+    ("base x NaN", tok("base", "x", "NaN"), "NaN is not a valid number"),
+    ("base with z", doc(put("base", "z", 0.0)), "base: unknown field 'z'"),
+    ("name with a tab", doc(put("name", "a\tb")), "control characters"),
+    ("name null", doc(put("name", None)), "name: expected a non-empty string"),
+    ("format null", doc(put("format", None)), "format: expected"),
+    ("meta a string", doc(put("meta", "notes")), "meta: expected an object"),
+    ("duplicate key in meta", raw('"meta": {', '"meta": {"a": 1, "a": 2, '),
+     "duplicate key 'a'"),
+    ("areas a number", doc(put("areas", 3)), "areas: expected a list"),
+    ("UTF-16 file", GOOD.encode("utf-16"), "not a UTF-8 text file"),
+    ("a lone surrogate escape", raw('"name": "', '"name": "\\ud800'), ""),
+    ("100 000 nested objects", raw('"meta": {', '"meta": {"d": ' + '{"a": ' * 100000 + "1"
+                                   + "}" * 100000 + ", "), "nested too deeply"),
+]
+CASES += [
+    Case("fresh: malformed file", name, SOLVE, 2, frag, files={"i.json": text})
+    for name, text, frag in FRESH_FILE_CASES
+]
+
+CASES += [
+    Case("fresh: good run", "unicode name", SOLVE, 0, "restored .* \\(feasible\\)",
+         files={"i.json": doc(put("name", UNICODE))},
+         check=lambda t: json.loads((t / "o.json").read_text(encoding="utf-8"))["instance"]
+         == UNICODE),
+    Case("fresh: good run", "CRLF line ends", SOLVE, 0, "restored",
+         files={"i.json": json.dumps(BASE, indent=1).replace("\n", "\r\n")}, check=_feasible),
+    Case("fresh: good run", "uav missing: the paper's UAV", SOLVE, 0, "restored",
+         files={"i.json": doc(drop("uav"))}, check=_feasible),
+    Case("fresh: good run", "compare: algorithms with a space", compare_with(
+         "--algorithms", "greedy, chapbil", "--param", "chapbil:generations=2"), 0,
+         "4 run\\(s\\) stored now", setup=_set),
+    Case("fresh: good run", "compare: --db in a missing folder is created", compare_with(
+         "--algorithms", "greedy", "--db", "{tmp}/new folder/runs.sqlite"), 0,
+         "2 run\\(s\\) stored now", setup=_set,
+         check=lambda t: sqlite3.connect(t / "new folder" / "runs.sqlite").execute(
+             "SELECT COUNT(*) FROM runs").fetchone()[0] == 2),
+    Case("fresh: good run", "one area", SOLVE, 0, "restored",
+         files={"i.json": doc(put("areas", BASE["areas"][:1]))}, check=_feasible),
+    Case("fresh: good run", "degradations 0.3 and 0.8 are restorable", SOLVE, 0, "restored",
+         files={"i.json": doc(put("areas", 0, "degradation", 0.3),
+                              put("areas", 1, "degradation", 0.8))},
+         check=lambda t: json.loads((t / "o.json").read_text())["skipped"] == []),
+    Case("fresh: good run", "paths with spaces and unicode",
+         ["solve", "{tmp}/my files/grassland ünï/the instance.json", "-a", "greedy", "--out",
+          "{tmp}/my files/grassland ünï/the solution.json"], 0, "restored", setup=_spaced,
+         check=lambda t: json.loads((t / "my files" / "grassland ünï" / "the solution.json")
+                                    .read_text())["feasible"] is True),
+    Case("fresh: good run", "seed 2**63 - 1", solve_with("--seed", str(2**63 - 1),
+         "--generations", "2", alg="chapbil"), 0, "restored", files={"i.json": GOOD}),
+    Case("fresh: good run", "time limit 1e-300", solve_with("--time-limit", "1e-300"), 0,
+         "restored", files={"i.json": GOOD}, check=_feasible),
+    Case("fresh: good run", "memory limit none", solve_with("--memory-limit", "none"), 0,
+         "restored", files={"i.json": GOOD}),
+    Case("fresh: good run", "memory limit 256M", solve_with("--memory-limit", "256M"), 0,
+         "restored", files={"i.json": GOOD}),
+    Case("fresh: good run", "battery too small: no plan, exit 1", SOLVE, 1,
+         "no feasible plan|INFEASIBLE", files={"i.json": doc(put("battery_capacity", 1e-3))}),
+    Case("fresh: good run", "seed capacity too small: no plan, exit 1", SOLVE, 1,
+         "no feasible plan|INFEASIBLE", files={"i.json": doc(put("seed_capacity", 1e-3))}),
+    Case("fresh: good run", "solve --help", ["solve", "--help"], 0, "--memory-limit"),
+    Case("fresh: good run", "compare --help", ["compare", "--help"], 0, "--max-evaluations"),
+]
+for command in ("verify", "generate", "exact-set", "score", "export", "plot", "references"):
+    CASES.append(Case("fresh: good run", f"{command} --help", [command, "--help"], 0, "usage: "))
+
+FRESH_FLAG_CASES = [
+    ("--out empty", ["solve", "{tmp}/i.json", "-a", "greedy", "--out", ""], "--out"),
+    # never a real device here: before the fix, --out /dev/full (as root) replaced the device
+    ("--out is a named pipe", solve_with()[:-1] + ["{tmp}/pipe"],
+     "--out: .*pipe: exists and is not a regular file", ),
+    ("--out on a read-only file system path", solve_with()[:-1] + ["/proc/o.json"],
+     "/proc/o.json: cannot write"),
+    ("--out in a missing folder with spaces", solve_with()[:-1] + ["{tmp}/no such/o.json"],
+     "folder .*no such does not exist"),
+    ("time limit 1e7 + 1", solve_with("--time-limit", "10000001"), "--time-limit: at most"),
+    ("memory limit 255M", solve_with("--memory-limit", "255M"), "at least 256 MB"),
+    ("memory limit 1.5.5G", solve_with("--memory-limit", "1.5.5G"), "expected a size"),
+    ("param key not ASCII", solve_with("--param", "générations=3", alg="chapbilm"),
+     "not a parameter name|unknown parameter"),
+    ("param generations NaN", solve_with("--param", "generations=NaN", alg="chapbilm"),
+     "generations: must be a finite number"),
+    ("param threads 0", solve_with("--param", "threads=0", alg="chapbilm"), "threads"),
+    ("ortools-dp max evaluations", solve_with("--max-evaluations", "50", alg="ortools-dp"),
+     "'ortools-dp': takes no max_evaluations"),
+    ("exact max evaluations", solve_with("--max-evaluations", "50", alg="exact"),
+     "unknown parameter 'max_evaluations'"),
+    ("greedy --generations", solve_with("--generations", "3"), "takes no parameters"),
+    ("compare: runs 100001", compare_with("--runs", "100001", "--algorithms", "greedy"),
+     r"--runs: must be an integer in \[1, 100000\]"),
+    ("compare: instances dir missing", compare_with("--algorithms", "greedy",
+     "--instances-dir", "{tmp}/nowhere"), "nowhere"),
+    ("compare: --db is a named pipe", compare_with("--algorithms", "greedy", "--db",
+     "{tmp}/pipe"), "run store .*pipe: cannot open it"),
+    ("compare: --db on a read-only file system path", compare_with("--algorithms", "greedy",
+     "--db", "/proc/runs.sqlite"), "run store /proc/runs.sqlite: cannot open it"),
+    ("compare: ortools-dp param max evaluations", compare_with("--algorithms", "ortools-dp",
+     "--param", "max_evaluations=9"), "takes no max_evaluations"),
+    ("exact-set: n 0", ["exact-set", "--set", "small", "--n", "0", "--out-dir", "{tmp}/e"],
+     "--n"),
+    ("exact-set: time limit nan", ["exact-set", "--set", "small", "--n", "4", "--time-limit",
+     "nan", "--out-dir", "{tmp}/e"], "--time-limit"),
+    ("exact-set: unknown set", ["exact-set", "--set", "huge", "--n", "4", "--out-dir",
+     "{tmp}/e"], "huge"),
+    ("export: missing store", ["export", "--db", "{tmp}/none.sqlite", "--out", "{tmp}/x"],
+     "none.sqlite"),
+    ("export: garbage store", ["export", "--db", "{tmp}/i.json", "--out", "{tmp}/x"],
+     "i.json"),
+    ("score: no solutions folder", ["score", "--instances", "{tmp}/i.json", "--solutions",
+     "{tmp}/nope", "--out-dir", "{tmp}/s"], "nope"),
+    ("generate: n 2001", ["generate", "--side", "500", "--n", "2001", "--seed", "1",
+     "--out-dir", "{tmp}/g"], r"--n: must be an integer in \[1, 2000\]"),
+    ("generate: out-dir on a read-only file system", ["generate", "--side", "500", "--n", "3",
+     "--seed", "1", "--out-dir", "/proc/g"], "--out-dir"),
+]
+CASES += [
+    Case("fresh: bad flag", name, argv, 2, frag, files={"i.json": GOOD},
+         setup=(lambda t: os.mkfifo(t / "pipe")) if "pipe" in name else None)
+    for name, argv, frag in FRESH_FLAG_CASES
+]
+
+FRESH_VERIFY_CASES = [
+    ("tour ids as floats", _sol(tour=[1.0, 2, 3, 4]), r"tour\[0\]: expected an area id"),
+    ("instance missing", json.dumps({"format": "grassland-solution/1", "tour": [1, 2, 3, 4],
+                                     "sigma": [1, 1, 1, 1]}), "instance"),
+    ("sigma -1", _sol(sigma=[-1, 1, 1, 1]), "outside"),
+    ("sigma a list of lists", _sol(sigma=[[1], 1, 1, 1]), "expected an integer"),
+    ("sigma above the capacity", _sol(sigma=[BASE["areas"][0]["capacity"] + 1, 1, 1, 1]),
+     "outside"),
+    ("sigma 10**300", _sol(sigma=[10**300, 1, 1, 1]), "digits"),
+    ("tour id 2**63", _sol(tour=[2**63, 2, 3, 4]), "unknown area id|expected an area id"),
+    ("format missing", json.dumps({"instance": NAME, "tour": [1, 2, 3, 4],
+                                   "sigma": [1, 1, 1, 1]}), "format: expected"),
+    ("UTF-16 solution", "", "not a UTF-8 text file"),
+]
+CASES += [
+    Case("fresh: verify", name, VERIFY, 2, frag,
+         files={"i.json": GOOD, "s.json": text if text else _sol().encode("utf-16")})
+    for name, text, frag in FRESH_VERIFY_CASES
+]
+
+FRESH_DB = [
+    ("a checksum changed", _sql("UPDATE runs SET checksum = 'x' WHERE id = 5"),
+     "altered|checksum"),
+    ("a restored value changed", _sql("UPDATE runs SET restored = restored + 1 WHERE id = 7"),
+     "altered|checksum"),
+    ("a row added by hand", _sql("CREATE TEMP TABLE t AS SELECT * FROM runs WHERE id = 2",
+                                 "UPDATE t SET id = 1000, seed = seed + 100",
+                                 "INSERT INTO runs SELECT * FROM t"), "altered|checksum|rows"),
+    ("a future schema version", _sql("UPDATE meta SET value = '99' WHERE key = "
+                                     "'schema_version'"), "schema version 99 is not one"),
+    ("a schema version that is text", _sql("UPDATE meta SET value = 'abc' WHERE key = "
+                                           "'schema_version'"), "schema version abc is not one"),
+    ("the meta table emptied", _sql("DELETE FROM meta"), "schema version|rows|meta"),
+    ("the runs table dropped", _sql("DROP TABLE runs"), "not a grassland run store"),
+    ("an empty file", lambda t: (t / "runs.sqlite").write_bytes(b""), ""),
+    ("a garbage WAL beside it", lambda t: (_good_store(t / "runs.sqlite"),
+     (t / "runs.sqlite-wal").write_bytes(b"\x00garbage" * 500)), ""),
+]
+CASES += [
+    Case("fresh: damaged store", name, compare_with(*DB), 2 if frag else 0, frag, setup=setup,
+         check=_unchanged("runs.sqlite") if frag else None)
+    for name, setup, frag in FRESH_DB
+]
+
 IDS = [f"{c.category}: {c.name}" for c in CASES]
 assert len(set(IDS)) == len(IDS), [i for i in IDS if IDS.count(i) > 1]
 
@@ -759,8 +974,9 @@ def test_probe(
                 path.write_bytes(content)
             else:
                 path.write_text(content, encoding="utf-8")
-        if case.category.startswith(("bad param (compare)", "bad flag", "bad seed", "campaign",
-                                     "damaged store", "output clash")) and not (
+        if case.category.removeprefix("fresh: ").startswith((
+            "bad param (compare)", "bad flag", "bad seed", "campaign", "damaged store",
+            "output clash")) and not (
             tmp_path / "set"
         ).exists():
             _set(tmp_path)
