@@ -15,7 +15,9 @@ import argparse
 import importlib
 import json
 import os
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -241,7 +243,23 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, taken as Ctrl-C: the same clean stop (workers shut down, nothing half-written)."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    if (
+        argv is None  # the console script (a test calling main keeps its own handlers)
+        and threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    ):
+        # left at the default, SIGTERM killed a --jobs N driver mid-run: loky's resource tracker
+        # then printed four lines of "leaked semlock objects" warnings to the user
+        signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args = _parser().parse_args(argv)
         with allow_replacing_readonly(bool(getattr(args, "force", False))):
@@ -254,11 +272,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except SystemExit as exc:  # --help, --version
         return exc.code if isinstance(exc.code, int) else 0
-    except KeyboardInterrupt:
-        print("grassland: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, Terminated)
+        print(f"grassland: {'terminated' if term else 'interrupted'}", file=sys.stderr)
+        status = 128 + signal.SIGTERM if term else 130
         if argv is None:  # the console script: leave now, without the interpreter's teardown
-            _leave_now(130)
-        return 130
+            _leave_now(status)
+        return status
     except BrokenPipeError:  # the reader of our output went away (e.g. `| head`)
         _quiet_stdout()
         return 1

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sqlite3
 import sys
 from collections.abc import Iterable, Iterator, Mapping
@@ -81,6 +82,8 @@ class Store:
                     raise InputError(
                         f"run store {p}: cannot create its folder ({_short(exc)})"
                     ) from None
+                if not os.access(p.parent, os.W_OK | os.X_OK):
+                    raise InputError(f"run store {p}: its folder {p.parent} is not writable")
         try:
             self._con = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
             self._con.execute("PRAGMA journal_mode=WAL")
@@ -257,6 +260,15 @@ def check(path: Path) -> int:
     Raises :class:`InputError` (one line) when the file is not a SQLite database, is damaged,
     is not a run store, or holds a row that fails its checksum or a row count that disagrees.
     """
+    if not path.is_file():
+        raise InputError(f"run store {path}: not a regular file (a device, pipe or socket)")
+    folder = path.resolve().parent
+    if not (os.access(folder, os.W_OK | os.X_OK) and os.access(path, os.R_OK | os.W_OK)):
+        # SQLite needs its -wal/-shm files beside the store even to read it: without this
+        # check a store on a read-only file system was called "not a readable SQLite database"
+        raise InputError(f"run store {path}: the file or its folder {folder} is not writable "
+                         "(a read-only file system?); the store is opened for writing: copy it "
+                         "somewhere writable")  # fmt: skip
     if path.stat().st_size == 0:
         return 0  # SQLite's empty database (e.g. made by a connection that only looked)
     # a read-only connection to a WAL database creates its -wal and -shm files: on refusal those

@@ -867,7 +867,7 @@ FRESH_FLAG_CASES = [
     ("compare: instances dir missing", compare_with("--algorithms", "greedy",
      "--instances-dir", "{tmp}/nowhere"), "nowhere"),
     ("compare: --db is a named pipe", compare_with("--algorithms", "greedy", "--db",
-     "{tmp}/pipe"), "run store .*pipe: cannot open it"),
+     "{tmp}/pipe"), "run store .*pipe: not a regular file"),
     ("compare: --db on a read-only file system path", compare_with("--algorithms", "greedy",
      "--db", "/proc/runs.sqlite"), "run store /proc/runs.sqlite: cannot open it"),
     ("compare: ortools-dp param max evaluations", compare_with("--algorithms", "ortools-dp",
@@ -1111,6 +1111,68 @@ def test_the_time_limit_stops_a_deaf_run_within_the_slack(
     assert rc == 1 and elapsed < 1.0 + runner.slack(1.0) + 0.5  # + the fork and the file
     data = json.loads((tmp_path / "o.json").read_text())
     assert data["status"] == "time_limit" and "killed" in data["stopped"]
+
+
+def test_a_store_in_a_folder_that_cannot_be_written_is_refused_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A read-only file system, as seen by ``os.access`` (the test runs as any user, even root:
+    by hand on a tmpfs remounted read-only the message was "not a readable SQLite database")."""
+    _set(tmp_path)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    _good_store(ro / "runs.sqlite")
+    before = (ro / "runs.sqlite").read_bytes()
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: (
+        False if Path(p) in (ro, ro / "runs.sqlite") and mode & os.W_OK
+        else real(p, mode)))  # fmt: skip
+    rc = main(_expand(compare_with("--db", "{tmp}/ro/runs.sqlite", "--algorithms", "greedy"),
+                      tmp_path))  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1, err
+    assert "is not writable (a read-only file system?)" in err, err
+    assert (ro / "runs.sqlite").read_bytes() == before
+    assert sorted(p.name for p in ro.iterdir()) == ["runs.sqlite"]
+
+
+@pytest.mark.slow  # a fresh interpreter for the console script (~5-10 s)
+def test_sigterm_stops_a_campaign_like_ctrl_c_and_keeps_every_finished_row(tmp_path: Path) -> None:
+    """SIGTERM of a --jobs 2 campaign: exit 143, "terminated", no loky warnings, rows kept, and
+    the resumed campaign stores exactly the rest (by hand: 18 rows at the signal, 12 on resume)."""
+    _set(tmp_path)
+    exe = Path(sys.executable).parent / "grassland"
+    argv = [str(exe), *_campaign_argv(tmp_path, "--algorithms", "chapbilm", "--runs", "20",
+                                      "--jobs", "2", "--param", "chapbilm:generations=30")]
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    db = tmp_path / "runs.sqlite"
+    deadline = time.time() + 120
+    while time.time() < deadline and _stored(db) < 2:
+        time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143, err
+    assert err.rstrip().endswith("grassland: terminated") and "Warning" not in err, err
+    kept = _stored(db)
+    assert 2 <= kept < 40
+    rc = subprocess.run(argv[:-4] + ["--jobs", "1", "--param", "chapbilm:generations=30"],
+                        capture_output=True, text=True, check=False)  # fmt: skip
+    assert rc.returncode == 0, rc.stderr
+    assert f"{40 - kept} run(s) stored now (0 failed), {kept} already stored" in rc.stderr
+    assert _stored(db) == 40
+
+
+def _stored(db: Path) -> int:
+    if not db.exists():
+        return 0
+    try:
+        con = sqlite3.connect(db, timeout=5)
+        try:
+            return int(con.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+        finally:
+            con.close()
+    except sqlite3.Error:
+        return 0
 
 
 @pytest.mark.slow  # starts a driver and two loky workers in fresh interpreters (~15 s)
