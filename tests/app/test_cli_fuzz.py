@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from grassland.app.cli import main
@@ -33,9 +33,23 @@ SOLUTION = {"format": "grassland-solution/1", "instance": BASE["name"], "tour": 
 
 FUZZ = settings(
     max_examples=int(os.environ.get("GRASSLAND_FUZZ_EXAMPLES", "60")),  # more: a deeper run
-    deadline=None,
+    deadline=None,  # no per-example deadline (a loaded machine); the run time is bounded below
+    # CI replays the same examples every time (a submission is not failed by a new draw); a
+    # developer's run draws new ones, which is how the gravity underflow was found
+    derandomize=bool(os.environ.get("CI")),
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
+#: longest time limit a fuzzed solve may get: a valid large limit with valid large parameters
+#: would otherwise run for as long as it says (60 examples stay under ~20 s)
+MAX_FUZZ_LIMIT = 2.0
+
+
+def _long_limit(text: str) -> bool:
+    try:
+        value = float(text)
+    except ValueError:
+        return False
+    return value > MAX_FUZZ_LIMIT
 
 scalars = (
     st.none()
@@ -177,6 +191,7 @@ def test_solve_any_flags(
         if seed is not None:
             argv += [f"--seed={seed}"]
         # a small limit keeps the heuristics quick when every value happens to be good
+        assume(time_limit is None or not _long_limit(time_limit))
         argv += [f"--time-limit={time_limit if time_limit is not None else 0.3}"]
         argv += [f"--param={p}" for p in params] + ["--param=generations=2"] * (
             algorithm != "greedy" and not params

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -78,7 +79,8 @@ def _valid(inst: Instance) -> None:
     assert math.isfinite(inst.k) and inst.k > 0
 
 
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=400, deadline=None, derandomize=bool(os.environ.get("CI")),
+          suppress_health_check=[HealthCheck.too_slow])  # fmt: skip
 @given(corrupted())
 def test_corrupted_files_are_accepted_valid_or_cleanly_rejected(text: str) -> None:
     try:
