@@ -483,8 +483,11 @@ def command(args: argparse.Namespace) -> int:
     validate.count(args.runs, "--runs", 1, validate.MAX_RUNS)
     campaign_seed = validate.seed(args.seed)
     limit = validate.time_limit(args.time_limit)
+    # the default is shared by the runs that happen at once: with --jobs 2 on 24 GB, 75 % each
+    # would let two runs claim 36 GB between them (the kernel's OOM killer, not a clean status)
+    at_once = max(1, min(args.jobs or os.cpu_count() or 1, validate.MAX_JOBS))
     memory = (
-        validate.default_memory_limit()
+        max(validate.default_memory_limit() // at_once, validate.MIN_MEMORY)
         if args.memory_limit is None
         else validate.memory_limit(args.memory_limit)
     )
