@@ -39,6 +39,7 @@ from grassland.heuristics.allocate import allocate, counter_for, initial_model
 from grassland.heuristics.ha import distance_ha
 from grassland.heuristics.params import HeuristicParams
 
+from grassland.core import budget
 from grassland.core.allocation import Allocation, exact_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
@@ -161,7 +162,10 @@ def _run_heuristic(
     start = time.perf_counter()
     rng = np.random.default_rng(stream)
     model = initial_model(inst) if hp.pbil_model == "carried" and method != "ils" else None
+    budget.publish_sigma_one(inst, tour)  # a plan for the guard before the first allocation
     alloc = allocate(inst, tour, method, hp, rng, counter, model=model)
+    if alloc.feasible:
+        budget.publish(tour, alloc.sigma)
     while budgeted and not counter.exhausted():
         if deadline is not None and time.perf_counter() >= deadline:
             break
@@ -172,6 +176,7 @@ def _run_heuristic(
             or (again.restored == alloc.restored and again.energy < alloc.energy)
         ):
             alloc = again
+            budget.publish(tour, alloc.sigma)
     seconds = time.perf_counter() - start
     final = alloc.restored if alloc.feasible else 0
     generations: list[int] = []
@@ -181,6 +186,8 @@ def _run_heuristic(
     if history and not budgeted:  # a budgeted run keeps only its final point
         prefix_method = "pbil" if method == "pbilm" else method
         for t in range(1, hp.iterations):
+            if deadline is not None and time.perf_counter() >= deadline:
+                break  # the history is a report, not worth a killed run: keep what is rebuilt
             hp_t = replace(hp, iterations=t)
             c = counter_for(inst)
             t0 = time.perf_counter()
@@ -198,7 +205,10 @@ def _run_heuristic(
 
 def _run_exact(inst: Instance, tour: np.ndarray) -> _Allocated:
     start = time.perf_counter()
+    budget.publish_sigma_one(inst, tour)  # a plan for the guard before the exact allocation
     alloc = exact_allocation(inst, tour)
+    if alloc.feasible:
+        budget.publish(tour, alloc.sigma)
     seconds = time.perf_counter() - start
     final = alloc.restored if alloc.feasible else 0
     return _Allocated(tour, alloc, 1, [final], [(1, final)], seconds, 0.0, [seconds])

@@ -179,6 +179,24 @@ class _Scorer:
         return float(keys[0])
 
 
+class _Offer:
+    """Publishes the best greedy plan met so far to the run's guard when it has improved."""
+
+    def __init__(self, score: _Scorer) -> None:
+        self.score = score
+        self.last = -np.inf
+
+    def __call__(self) -> None:
+        if not self.score.top or not budget.publishing_active():
+            return
+        key, raw, sigma_raw, _, _ = max(self.score.top)
+        if key > self.last:
+            self.last = key
+            budget.publish(
+                np.frombuffer(raw, dtype=np.int64), np.frombuffer(sigma_raw, dtype=np.int64)
+            )
+
+
 def _descend(
     tour: np.ndarray,
     key: float,
@@ -253,6 +271,8 @@ def solve(inst: Instance, *, seed: int, time_limit: float | None = None, **param
     # (what ``greedy`` returns) enters the polish set, so a run stopped at once by its time limit
     # or budget still returns that plan, never "no feasible plan" where greedy has one
     nn_key = score.incumbent(nn)
+    offer = _Offer(score)
+    offer()
     perms = neighbourhood_perms(inst.n) if inst.n <= FULL_N and budget_left() else None
     best_key = nn_key if nn_key >= 0 else -np.inf
     rounds = 0
@@ -287,6 +307,7 @@ def solve(inst: Instance, *, seed: int, time_limit: float | None = None, **param
             )
         best_key = max(best_key, key)
         restart += 1
+        offer()
 
     best_tour: np.ndarray | None = None
     best_sigma: np.ndarray | None = None

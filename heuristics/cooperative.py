@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from grassland.core import budget
 from grassland.core.allocation import greedy_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
@@ -89,9 +90,12 @@ def solve(
         return allocate_batch(inst, tours, allocation, p, rng, counter, model=model)
 
     tour = nearest_neighbour_tour(inst)
+    budget.publish_sigma_one(inst, tour)  # a plan for the guard before the first allocation
     r, s, e = allocate_tours(tour[None, :])
     cur_tour, cur_sigma, cur_r, cur_e = tour, s[0].copy(), int(r[0]), float(e[0])
     best_tour, best_sigma, best_r, best_e = cur_tour, cur_sigma, cur_r, cur_e
+    if best_r >= 0:
+        budget.publish(best_tour, best_sigma)
     generations = 0
     budgeted = p.max_evaluations is not None
     while budgeted or generations < p.generations:
@@ -115,6 +119,8 @@ def solve(
                 cur_sigma, cur_r, cur_e = improved.sigma, improved.restored, improved.energy
             if cur_r > best_r or (cur_r == best_r and cur_e < best_e):
                 best_tour, best_sigma, best_r, best_e = cur_tour, cur_sigma, cur_r, cur_e
+                if best_r >= 0:
+                    budget.publish(best_tour, best_sigma)
         generations += 1
         history.generations.append(max(best_r, 0))
         if perms is not None and not moved and not budgeted:

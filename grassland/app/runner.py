@@ -153,15 +153,19 @@ def _write_message(fd: int, obj: Any) -> None:
         view = view[os.write(fd, view) :]
 
 
-def _serve_one(request: tuple[Any, ...], memory_limit: int | None) -> tuple[str, Any]:
+def _serve_one(
+    request: tuple[Any, ...], memory_limit: int | None, result_fd: int | None = None
+) -> tuple[str, Any]:
     spec, text, seed, time_limit, params = request
+    sink = None if result_fd is None else _publisher(result_fd)
     try:
         if spec.name not in algorithms.REGISTRY:  # a plugin the parent registered after our fork
             spec.load()
             if spec.name not in algorithms.REGISTRY:
                 algorithms.register(spec)
         inst = parse_instance(text, spec.name)
-        return "ok", _in_process(spec.name, inst, seed, time_limit, params, memory_limit)
+        with budget.publishing(sink):
+            return "ok", _in_process(spec.name, inst, seed, time_limit, params, memory_limit)
     except RunFailed as exc:
         return exc.kind, exc.message
     except InputError as exc:  # sent as it is (its type says what failed), or as its text
@@ -174,6 +178,21 @@ def _serve_one(request: tuple[Any, ...], memory_limit: int | None) -> tuple[str,
         return "memory_limit", _memory_message(memory_limit, exc)
     except Exception as exc:  # noqa: BLE001 - the parent reports it
         return "error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())
+
+
+def _publisher(result_fd: int) -> Any:
+    """``sink(tour, sigma)`` for :func:`grassland.core.budget.publish`: each plan goes to the
+    parent as an ``incumbent`` message (the parent reads them while it waits; callers publish
+    only improvements, a few per run)."""
+
+    def sink(tour: Any, sigma: Any) -> None:
+        try:
+            plan = ([int(x) for x in tour], [int(x) for x in sigma])
+        except (TypeError, ValueError):
+            return
+        _write_message(result_fd, ("incumbent", plan))
+
+    return sink
 
 
 def _child_loop(task_fd: int, result_fd: int, memory_limit: int | None) -> None:
@@ -192,7 +211,7 @@ def _child_loop(task_fd: int, result_fd: int, memory_limit: int | None) -> None:
             body = _read_exact(task_fd, _HEADER.unpack(head)[0])
             if body is None:
                 break
-            _write_message(result_fd, _serve_one(pickle.loads(body), memory_limit))
+            _write_message(result_fd, _serve_one(pickle.loads(body), memory_limit, result_fd))
     except BaseException:  # noqa: BLE001 - never return into the parent's code
         code = 70
     finally:
@@ -268,22 +287,33 @@ class Guard:
         except OSError:
             raise self._death() from None
         kill_at = None if time_limit is None else start + hard_stop(time_limit)
+        incumbent = None  # the last plan the run published (budget.publish)
         try:
-            ready, _, _ = select.select(
-                [self._result_r], [], [],
-                None if kill_at is None else max(kill_at - time.perf_counter(), 0.0),
-            )  # fmt: skip
-            if not ready:  # past the hard stop
-                self.close()
-                return _stopped_result(time_limit or 0.0, time.perf_counter() - start)
-            head = _read_exact(self._result_r, _HEADER.size)
-            body = None if head is None else _read_exact(self._result_r, _HEADER.unpack(head)[0])
+            while True:
+                ready, _, _ = select.select(
+                    [self._result_r], [], [],
+                    None if kill_at is None else max(kill_at - time.perf_counter(), 0.0),
+                )  # fmt: skip
+                if not ready:  # past the hard stop
+                    self.close()
+                    return _stopped_result(
+                        time_limit or 0.0, time.perf_counter() - start, incumbent
+                    )
+                head = _read_exact(self._result_r, _HEADER.size)
+                size = None if head is None else _HEADER.unpack(head)[0]
+                body = None if size is None else _read_exact(self._result_r, size)
+                if body is None:
+                    break
+                kind, payload = pickle.loads(body)
+                if kind != "incumbent":
+                    break
+                if incumbent is None or sum(payload[1]) > sum(incumbent[1]):
+                    incumbent = payload  # the best offered (restored units: the sum of sigma)
         except BaseException:  # Ctrl-C (or anything else): the child goes first
             self.close()
             raise
         if body is None:
             raise self._death()
-        kind, payload = pickle.loads(body)
         if kind == "ok":
             return payload  # type: ignore[no-any-return]
         if kind == "input_error":
@@ -305,17 +335,25 @@ def _fingerprint() -> tuple[Any, ...]:
     return tuple(sys.path), tuple(sorted(algorithms.REGISTRY.items()))
 
 
-def _stopped_result(time_limit: float, elapsed: float) -> Result:
-    return Result(
-        tour=None,
-        sigma=None,
-        runtime_s=elapsed,
-        stats={
-            "status": "time_limit",
-            "stopped": f"killed {elapsed:.2f} s after the start: the algorithm did not stop "
-            f"within the {time_limit:g} s time limit plus the slack",
-        },
+def _stopped_result(
+    time_limit: float, elapsed: float, incumbent: tuple[list[int], list[int]] | None = None
+) -> Result:
+    stopped = (
+        f"killed {elapsed:.2f} s after the start: the algorithm did not stop within the "
+        f"{time_limit:g} s time limit plus the slack"
     )
+    if incumbent is None:
+        return Result(None, None, elapsed, stats={"status": "time_limit", "stopped": stopped})
+    import numpy as np
+
+    tour, sigma = incumbent
+    return Result(
+        tour=np.asarray(tour, dtype=np.int64),
+        sigma=np.asarray(sigma, dtype=np.int64),
+        runtime_s=elapsed,
+        stats={"status": "time_limit", "stopped": stopped + "; the plan is the last one it "
+               "published before"},
+    )  # fmt: skip
 
 
 _WARM: set[str] = set()

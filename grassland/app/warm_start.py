@@ -100,6 +100,8 @@ def solve_exact(
         raise InputError(f"algorithm 'exact': time_limit must be > 0, got {time_limit}")
     start = time.perf_counter()
     plan, source = find_incumbent(inst, kind, seed, time_limit)
+    if plan is not None:  # the guard returns it if the model building outlasts the limit
+        budget.publish(plan[0], plan[1])
     t_inc = time.perf_counter() - start
     left = None if time_limit is None else max(time_limit - t_inc, 0.01)
     return exact.solve(

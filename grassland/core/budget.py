@@ -10,12 +10,17 @@ Context variables, not globals: each thread and each task sees its own scope.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
+from typing import Any
 
 _DEADLINE: ContextVar[float | None] = ContextVar("grassland_deadline", default=None)
 _MEMORY: ContextVar[int | None] = ContextVar("grassland_memory", default=None)
+#: Where :func:`publish` sends a run's plan so far (set by the guarded run's child process).
+_PUBLISH: ContextVar[Callable[[Any, Any], None] | None] = ContextVar(
+    "grassland_publish", default=None
+)
 
 
 class BudgetExceeded(Exception):  # noqa: N818 - it is a stop signal, not an error
@@ -79,3 +84,46 @@ def check_memory(nbytes: float, what: str) -> None:
             f"{what} needs about {nbytes / 2**20:.0f} MB, over the memory limit "
             f"({budget / 2**20:.0f} MB)"
         )
+
+
+@contextmanager
+def publishing(sink: Callable[[Any, Any], None] | None) -> Iterator[None]:
+    """Within the block, :func:`publish` hands each plan to ``sink(tour, sigma)``."""
+    token = _PUBLISH.set(sink)
+    try:
+        yield
+    finally:
+        _PUBLISH.reset(token)
+
+
+def publish(tour: Any, sigma: Any) -> None:
+    """Offer a feasible plan found so far (``tour`` of area indices, ``sigma`` aligned with it).
+
+    A guarded run (:mod:`grassland.app.runner`) keeps the last plan offered and returns it if the
+    run has to be killed at its hard stop, so a plan found is never replaced by "no plan". The
+    caller offers only plans it holds as feasible and better than the last one; the driver
+    re-scores the plan with the evaluator like any other. Without a guard: nothing happens.
+    """
+    sink = _PUBLISH.get()
+    if sink is not None and tour is not None and sigma is not None:
+        sink(tour, sigma)
+
+
+
+def publishing_active() -> bool:
+    """Is a guard listening to :func:`publish` (so that building a plan to offer is worth it)?"""
+    return _PUBLISH.get() is not None
+
+
+def publish_sigma_one(inst: Any, tour: Any) -> None:
+    """Offer ``tour`` with one unit per area if that plan is feasible: the cheapest plan a run has
+    as soon as it has a tour, before an allocation that may not finish in time."""
+    if not publishing_active() or tour is None:
+        return
+    import numpy as np
+
+    from grassland.core.evaluator import evaluate
+
+    sigma = np.ones(len(tour), dtype=np.int64)
+    if evaluate(inst, np.asarray(tour, dtype=np.int64), sigma).feasible:
+        publish(tour, sigma)
