@@ -5,7 +5,8 @@ the code path of ``grassland solve``) is timed from the request to the result in
 target (issue 11): the run is back within ``max(10 %, 1 s)`` of ``T`` and returns the best plan
 it has. The guard kills a run that has not returned at ``T + 3/4`` of the slack, so the wall time
 always holds; the ``stop`` column says whether the algorithm stopped by itself (``self``), was
-killed (``killed``: it did not watch the clock), or ran out of memory (``memory_limit``).
+killed (``killed``: it did not watch the clock; the plan is then the best one the run had
+published, if any), or ran out of memory (``memory_limit``).
 ``restored`` is re-scored by the core evaluator; ``greedy`` is what the greedy reference restores
 on the same instance (a run that returns no plan where greedy finds one lost a plan).
 
@@ -138,7 +139,8 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
         "One guarded run per cell (`grassland.app.runner.run`, the path of `grassland solve`), "
         "timed in the driver from the request to the result. Cell: wall seconds for the time "
         "limit of the column, then how the run stopped (`self`: the algorithm stopped; `killed`: "
-        "the guard stopped it at T + 3/4 of the slack, without a plan; `memory_limit`: over 4 GB), "
+        "the guard stopped it at T + 3/4 of the slack, with the best plan the run had published, "
+        "if any; `memory_limit`: over 4 GB), "
         "then units restored (re-scored by the evaluator; `-` no plan). Slack: max(10 %, 1 s).",
         "",
         f"Measured {meta['date']} on a shared 2-core machine, one run at a time under "
@@ -181,7 +183,8 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
             )  # fmt: skip
             or "none"
         )
-        + ".",
+        + ". "
+        + _plans_line(df, killed),
         "",
         "## Ctrl-C",
         "",
@@ -247,6 +250,24 @@ def run(out_dir: Path, quick: bool = False, only: list[str] | None = None) -> pd
     ctrl.to_csv(out_dir / "time_limits_ctrl_c.csv", index=False)
     (out_dir / "time_limits.md").write_text(_markdown(df, ctrl, meta))
     return df
+
+
+def _plans_line(df: pd.DataFrame, killed: pd.DataFrame) -> str:
+    """How many killed runs kept a plan, and the runs without a plan where greedy had one."""
+    greedy = df[df["algorithm"] == "greedy"].set_index(["n", "capacity", "time_limit_s"])
+    lost = [
+        f"{r.algorithm} (N = {r.n}, c = {r.capacity:,}, T = {r.time_limit_s:g})"
+        for r in df.itertuples()
+        if pd.isna(r.restored)
+        and (r.n, r.capacity, r.time_limit_s) in greedy.index
+        and not pd.isna(greedy.loc[(r.n, r.capacity, r.time_limit_s), "restored"])
+    ]
+    kept = int(killed["restored"].notna().sum())
+    return (
+        f"Of the killed runs, {kept} returned the plan they had published and "
+        f"{len(killed) - kept} had none. Runs with no plan where greedy has one: {len(lost)}"
+        + (f" ({', '.join(lost)})." if lost else ".")
+    )
 
 
 def _merge(

@@ -12,7 +12,9 @@ through a pipe. The parent only waits, so that
   first: a would-be ``MemoryError`` becomes :class:`RunFailed` with ``kind="memory_limit"``;
 - **the time limit holds**: algorithms stop themselves at ``time_limit``; one that has not returned
   when :func:`hard_stop` (the limit plus 3/4 of the slack ``max(10 %, 1 s)``) has passed is
-  killed, and the run is reported as a ``time_limit`` stop without a plan (``stats["stopped"]``
+  killed, and the run is reported as a ``time_limit`` stop with the best plan the run had
+  offered through :func:`grassland.core.budget.publish` (the algorithms offer their plan so far
+  as they go), or without a plan if it had offered none (``stats["stopped"]``
   says so), never as a crash;
 - **the child dies with its parent** (``PR_SET_PDEATHSIG``): a killed driver leaves no orphans.
 

@@ -675,6 +675,10 @@ SPIN = textwrap.dedent(
             os._exit(9)
         elif mode == "raise":
             raise RuntimeError("broken on purpose")
+        elif mode == "publish":  # a plan offered to the guard, then deaf to the clock
+            from grassland.core import budget
+            budget.publish(np.arange(inst.n), np.ones(inst.n, dtype=np.int64))
+            spin(10**13)
         return Result(None, None)
     '''
 )
@@ -685,6 +689,11 @@ def _with_status(name: str, status: str) -> Callable[[Path], None]:
         assert json.loads((tmp / name).read_text()).get("status") == status
 
     return check
+
+
+def _published(tmp: Path) -> None:
+    data = json.loads((tmp / "o.json").read_text())
+    assert data["restored"] == 4 and "last one it published" in data["stopped"], data
 
 
 def _feasible(tmp: Path) -> None:
@@ -703,6 +712,11 @@ CASES += [
     Case("time limit", "a kernel deaf to signals is stopped at the hard limit",
          solve_with("--time-limit", "0.5", alg="spin-probe"), 1, "status time_limit",
          files={"i.json": GOOD}, check=_with_status("o.json", "time_limit")),
+    Case("time limit", "a killed run returns the plan it published",
+         solve_with("--time-limit", "0.5", "--param", "mode=publish", alg="spin-probe"), 0,
+         "restored .* \\(feasible, status time_limit", files={"i.json": GOOD},
+         check=lambda t: (_feasible(t), _with_status("o.json", "time_limit")(t),
+                          _published(t))),
     Case("memory", "numpy asks for 745 GB", solve_with("--param", "mode=memory",
          "--memory-limit", "2G", alg="spin-probe"), 1, r"memory limit \(2.0 GB\) reached",
          files={"i.json": GOOD}, check=_with_status("o.json", "memory_limit")),
