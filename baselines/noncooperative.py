@@ -161,8 +161,10 @@ def _run_heuristic(
     counter = counter_for(inst, hp)
     start = time.perf_counter()
     rng = np.random.default_rng(stream)
+    # a plan for the guard before the carried model (400 MB at N = 50, c = 10^6: seconds to fill)
+    # and the first allocation
+    budget.publish_sigma_one(inst, tour)
     model = initial_model(inst) if hp.pbil_model == "carried" and method != "ils" else None
-    budget.publish_sigma_one(inst, tour)  # a plan for the guard before the first allocation
     alloc = allocate(inst, tour, method, hp, rng, counter, model=model)
     if alloc.feasible:
         budget.publish(tour, alloc.sigma)

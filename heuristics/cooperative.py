@@ -83,14 +83,16 @@ def solve(
     counter = counter_for(
         inst, p, hook=lambda ev, best: history.evaluations.append((round(ev), best))
     )
+    tour = nearest_neighbour_tour(inst)
+    # a plan for the guard before the carried model (seconds to fill at c = 10^6), the full
+    # neighbourhood and the first allocation
+    budget.publish_sigma_one(inst, tour)
     model = initial_model(inst) if p.pbil_model == "carried" and allocation != "ils" else None
     perms = neighbourhood_perms(inst.n) if p.ha_loop == "full" else None
 
     def allocate_tours(tours: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return allocate_batch(inst, tours, allocation, p, rng, counter, model=model)
 
-    tour = nearest_neighbour_tour(inst)
-    budget.publish_sigma_one(inst, tour)  # a plan for the guard before the first allocation
     r, s, e = allocate_tours(tour[None, :])
     cur_tour, cur_sigma, cur_r, cur_e = tour, s[0].copy(), int(r[0]), float(e[0])
     best_tour, best_sigma, best_r, best_e = cur_tour, cur_sigma, cur_r, cur_e

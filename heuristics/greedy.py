@@ -30,11 +30,18 @@ def greedy(
     from .params import HeuristicParams
 
     counter = counter_for(inst)
-    allocate_batch(inst, tour[None, :], "greedy", HeuristicParams(), np.random.default_rng(0),
-                   counter)  # fmt: skip
+    stats: dict[str, object] = {}
+    try:
+        allocate_batch(inst, tour[None, :], "greedy", HeuristicParams(),
+                       np.random.default_rng(0), counter)  # fmt: skip
+        stats["evaluations"] = round(counter.evaluations, 3)
+    except MemoryError:
+        # the counting kernel's work arrays outgrow a memory limit the plan itself fit in
+        # (N = 1000, c = 10^6 under 4 GB): the plan stands, its count is unknown
+        stats["evaluations_unknown"] = "the counting kernel hit the memory limit"
     return Result(
         tour=tour if alloc.feasible else None,
         sigma=alloc.sigma,
         runtime_s=time.perf_counter() - start,
-        stats={"evaluations": round(counter.evaluations, 3)},
+        stats=stats,
     )
