@@ -848,11 +848,7 @@ CASES += [
          "no feasible plan|INFEASIBLE", files={"i.json": doc(put("battery_capacity", 1e-3))}),
     Case("fresh: good run", "seed capacity too small: no plan, exit 1", SOLVE, 1,
          "no feasible plan|INFEASIBLE", files={"i.json": doc(put("seed_capacity", 1e-3))}),
-    Case("fresh: good run", "solve --help", ["solve", "--help"], 0, "--memory-limit"),
-    Case("fresh: good run", "compare --help", ["compare", "--help"], 0, "--max-evaluations"),
-]
-for command in ("verify", "generate", "exact-set", "score", "export", "plot", "references"):
-    CASES.append(Case("fresh: good run", f"{command} --help", [command, "--help"], 0, "usage: "))
+]  # every command's --help: tests/app/test_cli.py
 
 FRESH_FLAG_CASES = [
     ("--out empty", ["solve", "{tmp}/i.json", "-a", "greedy", "--out", ""], "--out"),
