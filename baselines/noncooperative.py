@@ -23,7 +23,7 @@ noncooperative method can do with that tour. ``direction="better"`` also works f
 allocations (both directions are allocated, each with its own random stream, and the better plan
 is kept: twice the allocation budget); ``direction="reverse"`` flips the solver's tour.
 
-The PBIL / ILS / MRELS code is :func:`grassland.heuristics.allocate.allocate`; this module only
+The PBIL / ILS / MRELS code is :func:`grassland.heuristics.seeding.allocate`; this module only
 orchestrates it. See ``docs/baselines.md``.
 """
 
@@ -35,9 +35,9 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
-from grassland.heuristics.allocate import allocate, counter_for, initial_model
 from grassland.heuristics.ha import distance_ha
 from grassland.heuristics.params import HeuristicParams
+from grassland.heuristics.seeding import allocate, counter_for, initial_model
 
 from grassland.core import budget
 from grassland.core.allocation import Allocation, exact_allocation

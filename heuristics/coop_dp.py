@@ -38,9 +38,9 @@ from grassland.core.instance import Instance
 from grassland.core.result import History, Result
 from grassland.core.tours import nearest_neighbour_tour
 
-from .allocate import EvaluationCounter, allocate_batch
 from .moves import Move, apply_move, draw_move
 from .params import CoopDPParams, HeuristicParams
+from .seeding import EvaluationCounter, allocate_batch
 
 BATCH = 64
 #: largest N whose full neighbourhood is enumerated (N = 60: about 22,000 permutations)

@@ -30,11 +30,11 @@ from grassland.core.instance import Instance
 from grassland.core.result import History, Result
 from grassland.core.tours import nearest_neighbour_tour
 
-from .allocate import EvaluationCounter, allocate_batch, counter_for, initial_model
 from .coop_dp import neighbourhood_perms
 from .moves import sample_neighbourhood
 from .mrels import mrels
 from .params import HeuristicParams
+from .seeding import EvaluationCounter, allocate_batch, counter_for, initial_model
 
 ALLOCATIONS = ("pbilm", "pbil", "ils")
 

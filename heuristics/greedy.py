@@ -1,4 +1,8 @@
-"""The simple reference algorithm ``greedy``: nearest-neighbour tour, greedy allocation."""
+"""The simplest algorithm, ``greedy``: nearest-neighbour tour, then the greedy allocation.
+
+Its registry kind keeps the name ``reference`` (a name of the command line); in the code and docs
+"reference" otherwise means the certified optima of ``results/exact`` only.
+"""
 
 from __future__ import annotations
 
@@ -26,8 +30,8 @@ def greedy(
     tour = nearest_neighbour_tour(inst)
     alloc = greedy_allocation(inst, tour)
     # its count in the heuristics' budget unit: sigma = 1 scored, then MRELS's marginal steps
-    from .allocate import allocate_batch, counter_for
     from .params import HeuristicParams
+    from .seeding import allocate_batch, counter_for
 
     counter = counter_for(inst)
     stats: dict[str, object] = {}

@@ -19,8 +19,8 @@ import numpy as np
 from grassland.core.allocation import Allocation
 from grassland.core.instance import Instance
 
-from .allocate import EvaluationCounter, allocate, ils_start_share
 from .params import HeuristicParams
+from .seeding import EvaluationCounter, allocate, ils_start_share
 
 __all__ = ["ils", "ils_start_share"]
 

@@ -1,8 +1,13 @@
 """Numba kernels of the allocation stage: PBIL, MRELS and ILS for fixed tours.
 
-Every kernel works on one tour laid out in *position order*: ``q[t]``, ``u[t]`` (unit energy)
-and ``cap[t]`` of the area visited ``t``-th, and ``d`` the ``n + 1`` leg lengths (``d[n]`` the leg
-home).
+Every kernel works on one tour laid out in *position order*, a
+:class:`grassland.core.allocation.TourData` record ``td``: ``q[t]``, ``u[t]`` (unit energy) and
+``cap[t]`` of the area visited ``t``-th, ``d`` the ``n + 1`` leg lengths (``d[n]`` the leg home),
+and the constants ``mass``, ``k``, ``limit`` (battery) and ``seed_cap``. The parameters travel as
+small records too (:class:`PbilSettings`, :class:`IlsSettings`), and method and reading codes are
+:class:`~enum.IntEnum` members (:class:`Method`, :class:`Infeasible`, :class:`Selection`), which
+numba compiles as integer constants.
+
 The energy of ``sigma`` on that tour is
 
     E = sum_t u_t sigma_t + k sum_{t<n} d_t (M + L_t) ** 1.5 + k d_n M ** 1.5,
@@ -17,12 +22,85 @@ the PBIL loop that the tests compare these kernels against, draw for draw.
 
 from __future__ import annotations
 
+from enum import IntEnum
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
-# the one copy of the plan energy and of the cheapest-unit growth (MRELS) lives in the core
-from grassland.core.allocation import grow_cheapest as mrels
-from grassland.core.allocation import plan_energy
+# the one copy of the plan energy and of the cheapest-unit growth (MRELS) lives in the core, as
+# does the one builder of a kernel's tour record
+from grassland.core.allocation import (
+    InstanceArrays,
+    TourData,
+    grow_cheapest,
+    plan_energy,
+    tour_data,
+)
+
+
+class Method(IntEnum):
+    """The allocation a batch kernel runs (``method`` of :func:`allocate_batch_serial`)."""
+
+    PBILM = 0  # PBIL, then MRELS on its best
+    PBIL = 1
+    ILS = 2  # ILS with MRELS
+    GREEDY = 3  # MRELS from sigma = 1
+
+
+class Infeasible(IntEnum):
+    """What PBIL does with an infeasible sample (the reading ``infeasible``)."""
+
+    BOUNDARY = 0
+    REJECT = 1
+    DROP = 2
+    PENALTY = 3
+
+
+class Selection(IntEnum):
+    """How PBIL picks its elite (the reading ``selection``)."""
+
+    TRUNCATION = 0
+    TOURNAMENT = 1
+
+
+def code(enum: type[IntEnum], name: str) -> int:
+    """The kernel code of a reading's name (``code(Infeasible, "reject") == 1``)."""
+    return int(enum[name.upper()])
+
+
+class PbilSettings(NamedTuple):
+    """PBIL's parameters as a kernel reads them (from
+    :class:`grassland.heuristics.params.HeuristicParams`); ``infeasible`` and ``selection`` are
+    :class:`Infeasible` and :class:`Selection` codes."""
+
+    population: int
+    iterations: int
+    learning_rate: float
+    n_elite: int
+    infeasible: int
+    redraws: int
+    selection: int
+    tournament_size: int
+
+
+class IlsSettings(NamedTuple):
+    """ILS's parameters as a kernel reads them: the start share, at most ``kicks`` kicks of
+    ``strength`` areas, and the per-tour budget in legs (negative: none)."""
+
+    start_share: float
+    kicks: int
+    strength: int
+    tour_budget: int
+
+
+class BatchOut(NamedTuple):
+    """The arrays a batch kernel fills, one row or entry per tour."""
+
+    sigmas: np.ndarray
+    restored: np.ndarray
+    energy: np.ndarray
+    evals: np.ndarray
 
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -76,23 +154,9 @@ def _draw(row: np.ndarray, cum: np.ndarray, cap: np.ndarray, state: np.ndarray) 
 
 @numba.njit(cache=True)
 def pbil_tour(
-    q: np.ndarray,
-    u: np.ndarray,
-    d: np.ndarray,
-    cap: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
-    population: int,
-    iterations: int,
-    learning_rate: float,
-    n_elite: int,
+    td: TourData,
+    pbil: PbilSettings,
     local_search: bool,
-    infeasible: int,
-    redraws: int,
-    selection: int,
-    tournament_size: int,
     prob: np.ndarray,
     init: bool,
     budget: int,
@@ -104,18 +168,20 @@ def pbil_tour(
     The probability matrix ``prob[t, v]`` is the chance of ``sigma_t = v + 1``; with ``init`` it is
     set uniform over ``1..c_t`` (Eq. 14), otherwise it is the caller's (carried) model and is
     updated in place. Each iteration samples ``population`` vectors by roulette. A sample that
-    breaks the battery (or the seed capacity) is handled by the reading ``infeasible``:
+    breaks the battery (or the seed capacity) is handled by the reading ``pbil.infeasible``
+    (:class:`Infeasible`):
 
-    - 0 ``boundary``: pulled towards ``sigma = 1`` along the segment between them,
+    - ``BOUNDARY``: pulled towards ``sigma = 1`` along the segment between them,
       ``sigma' = 1 + floor(lam (sigma - 1))``, ``lam`` where the chord of the (convex) energy meets
       the limit, so ``sigma'`` is feasible (commit b0bd558);
-    - 1 ``reject``: redrawn from the model up to ``redraws`` times; still infeasible: dropped;
-    - 2 ``drop``: kept in the population but out of the elite (an elite of fewer members);
-    - 3 ``penalty``: ranked below every feasible member by its relative excess energy.
+    - ``REJECT``: redrawn from the model up to ``redraws`` times; still infeasible: dropped;
+    - ``DROP``: kept in the population but out of the elite (an elite of fewer members);
+    - ``PENALTY``: ranked below every feasible member by its relative excess energy.
 
     Members are keyed by restored total plus ``0.5 * residual / E_max`` (ties: lower energy).
-    Elite (``selection``): 0 the ``n_elite`` best keys (truncation), 1 ``n_elite`` tournaments of
-    ``tournament_size`` members drawn with replacement (winners may repeat). ``prob`` moves to the
+    Elite (``pbil.selection``, :class:`Selection`): ``TRUNCATION`` the ``n_elite`` best keys,
+    ``TOURNAMENT`` ``n_elite`` tournaments of ``tournament_size`` members drawn with replacement
+    (winners may repeat). ``prob`` moves to the
     elite's frequencies, ``P <- (1 - alpha) P + alpha mean(one-hot elite)`` (Eq. 15; no update
     for an empty elite). The best feasible member of the run is kept.
 
@@ -125,10 +191,15 @@ def pbil_tour(
     plan energy costs ``n + 1`` (docs/heuristics.md). Writes ``out_sigma`` and returns (restored,
     energy, legs); restored is ``-1`` if even ``sigma = 1`` is infeasible.
     """
-    n = q.shape[0]
+    cap, limit, seed_cap = td.cap, td.limit, td.seed_cap
+    population, iterations, learning_rate, n_elite = (
+        pbil.population, pbil.iterations, pbil.learning_rate, pbil.n_elite
+    )
+    infeasible, redraws, tournament_size = pbil.infeasible, pbil.redraws, pbil.tournament_size
+    n = td.q.shape[0]
     full = n + 1
     out_sigma[:] = 1
-    e1, load1 = plan_energy(out_sigma, q, u, d, mass, k)
+    e1, load1 = plan_energy(out_sigma, td)
     if e1 > limit or load1 > seed_cap:
         return -1, e1, full
     cmax = prob.shape[1]
@@ -173,13 +244,13 @@ def pbil_tour(
             if same:
                 e, load = last_e, last_load
             else:
-                e, load = plan_energy(row, q, u, d, mass, k)
+                e, load = plan_energy(row, td)
                 last[:] = row
                 last_e, last_load = e, load
                 have_last = True
             used += full
             ok = e <= limit and load <= seed_cap
-            if not ok and infeasible == 0:
+            if not ok and infeasible == Infeasible.BOUNDARY:
                 lam = 1.0
                 if e > limit:
                     lam = (limit - e1) / (e - e1)
@@ -189,18 +260,18 @@ def pbil_tour(
                 while True:
                     for t in range(n):
                         row[t] = 1 + int((raw[t] - 1) * lam)
-                    e, load = plan_energy(row, q, u, d, mass, k)
+                    e, load = plan_energy(row, td)
                     used += full
                     if e <= limit and load <= seed_cap:
                         break
                     lam *= 0.999  # only when rounding put the chord point a hair over
                 ok = True
-            elif not ok and infeasible == 1:
+            elif not ok and infeasible == Infeasible.REJECT:
                 for _r in range(redraws):
                     if budget >= 0 and used >= budget:
                         break
                     _draw(row, cum, cap, state)
-                    e, load = plan_energy(row, q, u, d, mass, k)
+                    e, load = plan_energy(row, td)
                     used += full
                     if e <= limit and load <= seed_cap:
                         ok = True
@@ -226,12 +297,12 @@ def pbil_tour(
             break
         # the elite, then Eq. (15); selecting first does not change the arithmetic of the update
         size = 0
-        if selection == 0:
+        if pbil.selection == Selection.TRUNCATION:
             chosen[:] = False
             for _e in range(n_elite):
                 top = -1
                 for m in range(population):
-                    if chosen[m] or (infeasible != 3 and not feasible[m]):
+                    if chosen[m] or (infeasible != Infeasible.PENALTY and not feasible[m]):
                         continue
                     if top < 0 or keys[m] > keys[top]:
                         top = m
@@ -247,7 +318,7 @@ def pbil_tour(
                     m = randint(state, population)
                     if top < 0 or keys[m] > keys[top]:
                         top = m
-                if infeasible == 3 or feasible[top]:
+                if infeasible == Infeasible.PENALTY or feasible[top]:
                     elite[size] = top
                     size += 1
         if size == 0:
@@ -264,7 +335,7 @@ def pbil_tour(
             for t in range(n):
                 prob[t, samples[elite[i], t] - 1] += step
     if local_search and not stopped:  # a spent budget returns PBIL's best as it is
-        best_energy, extra = mrels(out_sigma, q, u, d, cap, mass, k, limit, seed_cap)
+        best_energy, extra = grow_cheapest(out_sigma, td)
         used += extra
         best_restored = 0
         for t in range(n):
@@ -273,29 +344,19 @@ def pbil_tour(
 
 
 @numba.njit(cache=True)
-def _repair(
-    sigma: np.ndarray,
-    q: np.ndarray,
-    u: np.ndarray,
-    d: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
-    budget: int,
-) -> tuple[bool, float, int]:
+def _repair(sigma: np.ndarray, td: TourData, budget: int) -> tuple[bool, float, int]:
     """Drop, one unit at a time, the unit whose removal saves most energy until feasible.
 
     Returns (feasible, energy, legs); every plan energy computed costs ``n + 1`` legs. A
     ``budget`` (legs, negative: none) spent before the plan is feasible ends the repair as failed.
     """
-    n = q.shape[0]
+    n = td.q.shape[0]
     full = n + 1
     used = 0
     while True:
-        e, load = plan_energy(sigma, q, u, d, mass, k)
+        e, load = plan_energy(sigma, td)
         used += full
-        if e <= limit and load <= seed_cap:
+        if e <= td.limit and load <= td.seed_cap:
             return True, e, used
         if budget >= 0 and used >= budget:
             return False, e, used
@@ -305,7 +366,7 @@ def _repair(
             if sigma[p] <= 1:
                 continue
             sigma[p] -= 1
-            e2, _ = plan_energy(sigma, q, u, d, mass, k)
+            e2, _ = plan_energy(sigma, td)
             sigma[p] += 1
             used += full
             if e - e2 > best_saving:
@@ -318,60 +379,46 @@ def _repair(
 
 @numba.njit(cache=True)
 def ils_tour(
-    q: np.ndarray,
-    u: np.ndarray,
-    d: np.ndarray,
-    cap: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
-    start_share: float,
-    kicks: int,
-    strength: int,
-    tour_budget: int,
-    budget: int,
-    state: np.ndarray,
-    out_sigma: np.ndarray,
+    td: TourData, ils: IlsSettings, budget: int, state: np.ndarray, out_sigma: np.ndarray
 ) -> tuple[int, float, int]:
     """Iterated local search with MRELS for one tour (the paper's CHAILS allocation).
 
-    Start: ``sigma_t = max(1, round(start_share * c_t))`` (repaired if infeasible), then MRELS.
-    Each of at most ``kicks`` iterations re-draws ``strength`` random areas uniformly in
-    ``1..c_t`` (the kick), repairs the plan by dropping the units that save most energy, climbs
-    with MRELS, and accepts the result if it restores at least as much (ties: lower energy).
-    ``tour_budget`` (legs, negative: none; ``ils_budget="pbil"``) is checked before every kick;
+    Start: ``sigma_t = max(1, round(ils.start_share * c_t))`` (repaired if infeasible), then
+    MRELS. Each of at most ``ils.kicks`` iterations re-draws ``ils.strength`` random areas
+    uniformly in ``1..c_t`` (the kick), repairs the plan by dropping the units that save most
+    energy, climbs with MRELS, and accepts the result if it restores at least as much (ties: lower
+    energy).
+    ``ils.tour_budget`` (legs, negative: none; ``ils_budget="pbil"``) is checked before every kick;
     the run's ``budget`` (legs left, negative: none) also inside the repairs, so that a budgeted
     run stops within one repair round of it. Returns (restored, energy, legs).
     """
-    n = q.shape[0]
+    cap, tour_budget = td.cap, ils.tour_budget
+    n = td.q.shape[0]
     cur = np.empty(n, dtype=np.int64)
     for t in range(n):
-        cur[t] = min(cap[t], max(1, int(np.floor(start_share * cap[t] + 0.5))))
-    ok, cur_e, used = _repair(cur, q, u, d, mass, k, limit, seed_cap, budget)
+        cur[t] = min(cap[t], max(1, int(np.floor(ils.start_share * cap[t] + 0.5))))
+    ok, cur_e, used = _repair(cur, td, budget)
     if not ok:
         out_sigma[:] = cur
         return -1, cur_e, used
-    cur_e, extra = mrels(cur, q, u, d, cap, mass, k, limit, seed_cap)
+    cur_e, extra = grow_cheapest(cur, td)
     used += extra
     cur_r = 0
     for t in range(n):
         cur_r += cur[t]
     cand = np.empty(n, dtype=np.int64)
-    for _ in range(kicks):
+    for _ in range(ils.kicks):
         if (tour_budget >= 0 and used >= tour_budget) or (budget >= 0 and used >= budget):
             break
         cand[:] = cur
-        for _s in range(strength):
+        for _s in range(ils.strength):
             t = randint(state, n)
             cand[t] = 1 + randint(state, cap[t])
-        ok, e, extra = _repair(
-            cand, q, u, d, mass, k, limit, seed_cap, budget - used if budget >= 0 else -1
-        )
+        ok, e, extra = _repair(cand, td, budget - used if budget >= 0 else -1)
         used += extra
         if not ok:
             continue
-        e, extra = mrels(cand, q, u, d, cap, mass, k, limit, seed_cap)
+        e, extra = grow_cheapest(cand, td)
         used += extra
         r = 0
         for t in range(n):
@@ -387,87 +434,44 @@ def ils_tour(
 @numba.njit(cache=True)
 def _one(
     method: int,
-    q: np.ndarray,
-    u: np.ndarray,
-    d: np.ndarray,
-    cap: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
-    population: int,
-    iterations: int,
-    learning_rate: float,
-    n_elite: int,
-    infeasible: int,
-    redraws: int,
-    selection: int,
-    tournament_size: int,
+    td: TourData,
+    pbil: PbilSettings,
+    ils: IlsSettings,
     prob: np.ndarray,
     init: bool,
-    start_share: float,
-    strength: int,
-    kicks: int,
-    ils_budget: int,
     budget: int,
     state: np.ndarray,
     out_sigma: np.ndarray,
 ) -> tuple[int, float, int]:
-    if method == 2:
-        return ils_tour(
-            q, u, d, cap, mass, k, limit, seed_cap, start_share, kicks, strength, ils_budget,
-            budget, state, out_sigma,
-        )
-    if method == 3:  # greedy = MRELS from sigma = 1
+    if method == Method.ILS:
+        return ils_tour(td, ils, budget, state, out_sigma)
+    if method == Method.GREEDY:  # greedy = MRELS from sigma = 1
         out_sigma[:] = 1
-        e, load = plan_energy(out_sigma, q, u, d, mass, k)
-        if e > limit or load > seed_cap:
-            return -1, e, q.shape[0] + 1
-        e, used = mrels(out_sigma, q, u, d, cap, mass, k, limit, seed_cap)
+        e, load = plan_energy(out_sigma, td)
+        if e > td.limit or load > td.seed_cap:
+            return -1, e, td.q.shape[0] + 1
+        e, used = grow_cheapest(out_sigma, td)
         r = 0
-        for t in range(q.shape[0]):
+        for t in range(td.q.shape[0]):
             r += out_sigma[t]
-        return r, e, used + q.shape[0] + 1
-    return pbil_tour(
-        q, u, d, cap, mass, k, limit, seed_cap, population, iterations, learning_rate, n_elite,
-        method == 0, infeasible, redraws, selection, tournament_size, prob, init, budget, state,
-        out_sigma,
-    )
+        return r, e, used + td.q.shape[0] + 1
+    return pbil_tour(td, pbil, method == Method.PBILM, prob, init, budget, state, out_sigma)
 
 
 def _batch_body(
     method: int,
     tours: np.ndarray,
     seeds: np.ndarray,
-    q_all: np.ndarray,
-    u_all: np.ndarray,
-    cap_all: np.ndarray,
-    dist: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
-    population: int,
-    iterations: int,
-    learning_rate: float,
-    n_elite: int,
-    infeasible: int,
-    redraws: int,
-    selection: int,
-    tournament_size: int,
+    arrays: InstanceArrays,
+    pbil: PbilSettings,
+    ils: IlsSettings,
     carried: bool,
     model: np.ndarray,
-    start_share: float,
-    strength: int,
-    kicks: int,
-    ils_budget: int,
     budget: np.ndarray,
-    sigmas: np.ndarray,
-    restored: np.ndarray,
-    energy: np.ndarray,
-    evals: np.ndarray,
+    out: BatchOut,
 ) -> None:
-    """Allocate every tour of ``tours``; ``evals[b]`` gets the legs used on tour ``b``.
+    """Allocate every tour of ``tours`` by ``method`` (:class:`Method`); ``out.evals[b]`` gets the
+    legs used on tour ``b``.
 
     ``budget[0]`` is the legs left for the whole batch (negative: no limit); a tour met with no
     budget left is not allocated (``restored = -1``, 0 legs). ``carried``: PBIL reads and updates
@@ -480,39 +484,24 @@ def _batch_body(
         tour = tours[b]
         left = budget[0]
         if left == 0:
-            restored[b] = -1
-            energy[b] = np.inf
-            evals[b] = 0
+            out.restored[b] = -1
+            out.energy[b] = np.inf
+            out.evals[b] = 0
             continue
-        q = np.empty(n)
-        u = np.empty(n)
-        cap = np.empty(n, dtype=np.int64)
-        d = np.empty(n + 1)
+        td = tour_data(arrays, tour)
         prob = np.empty((n, cmax))
-        prev = 0
-        for t in range(n):
-            a = tour[t]
-            q[t] = q_all[a]
-            u[t] = u_all[a]
-            cap[t] = cap_all[a]
-            d[t] = dist[prev, a + 1]
-            prev = a + 1
-            if carried:
-                prob[t, :] = model[a, :]
-        d[n] = dist[prev, 0]
+        if carried:
+            for t in range(n):
+                prob[t, :] = model[tour[t], :]
         state = np.empty(1, dtype=np.uint64)
         state[0] = seeds[b]
-        r, e, ev = _one(
-            method, q, u, d, cap, mass, k, limit, seed_cap, population, iterations,
-            learning_rate, n_elite, infeasible, redraws, selection, tournament_size, prob,
-            not carried, start_share, strength, kicks, ils_budget, left, state, sigmas[b],
-        )
-        if carried and method <= 1:
+        r, e, ev = _one(method, td, pbil, ils, prob, not carried, left, state, out.sigmas[b])
+        if carried and method <= Method.PBIL:
             for t in range(n):
                 model[tour[t], :] = prob[t, :]
-        restored[b] = r
-        energy[b] = e
-        evals[b] = ev
+        out.restored[b] = r
+        out.energy[b] = e
+        out.evals[b] = ev
         if left > 0:
             budget[0] = max(0, left - ev)
 
@@ -521,7 +510,3 @@ def _batch_body(
 allocate_batch_serial = numba.njit(cache=True)(_batch_body)
 #: Tours spread over numba threads; each tour has its own random stream, so results are the same.
 allocate_batch_parallel = numba.njit(cache=True, parallel=True)(_batch_body)
-
-METHOD_CODES = {"pbilm": 0, "pbil": 1, "ils": 2, "greedy": 3}
-INFEASIBLE_CODES = {"boundary": 0, "reject": 1, "drop": 2, "penalty": 3}
-SELECTION_CODES = {"truncation": 0, "tournament": 1}

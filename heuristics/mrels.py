@@ -5,7 +5,9 @@ costs the least energy, while the plan stays within the battery (and the seed ca
 cheapest extra unit does not fit, no other does, so the result is maximal. From ``sigma = 1`` this
 is exactly the core's :func:`grassland.core.allocation.greedy_allocation`.
 
-:func:`mrels` runs the numba kernel; :func:`mrels_reference` is a plain-Python copy for the tests.
+:func:`mrels` runs the numba kernel (:func:`grassland.core.allocation.grow_cheapest`);
+:func:`mrels_plain` is a plain-Python copy on the core evaluator, the specification the tests hold
+the kernel to.
 """
 
 from __future__ import annotations
@@ -15,10 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grassland.core.evaluator import evaluate, tour_legs
+from grassland.core.allocation import grow_cheapest, tour_data_of
+from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
-
-from . import kernels
 
 
 @dataclass(frozen=True)
@@ -39,10 +40,6 @@ class MrelsResult:
         return self.legs / (self.sigma.size + 1)
 
 
-def _seed_cap(inst: Instance) -> float:
-    return inst.seed_limit
-
-
 def mrels(inst: Instance, tour: np.ndarray, sigma: np.ndarray) -> MrelsResult:
     """Grow a feasible ``sigma`` on ``tour`` by MRELS (numba kernel). ``sigma`` is not modified.
 
@@ -55,22 +52,12 @@ def mrels(inst: Instance, tour: np.ndarray, sigma: np.ndarray) -> MrelsResult:
     out = np.array(sigma, dtype=np.int64)
     if not evaluate(inst, tour, out).feasible:
         raise ValueError("mrels needs a feasible starting plan")
-    energy, legs = kernels.mrels(
-        out,
-        np.ascontiguousarray(inst.q[tour]),
-        np.ascontiguousarray(inst.unit_energy[tour]),
-        np.ascontiguousarray(tour_legs(inst, tour)),
-        np.ascontiguousarray(inst.cap[tour]),
-        float(inst.mass),
-        float(inst.k),
-        float(inst.energy_limit),
-        float(_seed_cap(inst)),
-    )
+    energy, legs = grow_cheapest(out, tour_data_of(inst, tour))
     return MrelsResult(out, int(out.sum()), float(energy), int(legs))
 
 
 def marginal_energy(inst: Instance, tour: Sequence[int], sigma: Sequence[int], p: int) -> float:
-    """Extra energy of one more unit at position ``p`` of ``tour`` (plain, for the reference)."""
+    """Extra energy of one more unit at position ``p`` of ``tour`` (plain Python)."""
     ev0 = evaluate(inst, [int(a) for a in tour], list(sigma))
     bumped = list(sigma)
     bumped[p] += 1
@@ -78,7 +65,7 @@ def marginal_energy(inst: Instance, tour: Sequence[int], sigma: Sequence[int], p
     return ev1.total - ev0.total
 
 
-def mrels_reference(inst: Instance, tour: np.ndarray, sigma: np.ndarray) -> MrelsResult:
+def mrels_plain(inst: Instance, tour: np.ndarray, sigma: np.ndarray) -> MrelsResult:
     """Plain-Python MRELS on the core evaluator: the specification the kernel is tested against."""
     tour = np.asarray(tour, dtype=np.int64)
     sig = [int(s) for s in sigma]
@@ -90,7 +77,7 @@ def mrels_reference(inst: Instance, tour: np.ndarray, sigma: np.ndarray) -> Mrel
             if sig[p] >= inst.cap[a]:
                 continue
             load = sum(inst.q[b] * s for b, s in zip(tour, sig, strict=True))
-            if load + inst.q[a] > _seed_cap(inst):
+            if load + inst.q[a] > inst.seed_limit:
                 continue
             legs += p + 1
             cost = marginal_energy(inst, tour.tolist(), sig, p)

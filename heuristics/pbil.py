@@ -1,4 +1,4 @@
-"""PBIL over the allocation of a fixed tour (paper, section 4.4): the plain reference.
+"""PBIL over the allocation of a fixed tour (paper, section 4.4): the plain-Python copy.
 
 The fast version is :func:`grassland.heuristics.kernels.pbil_tour` (numba). This module is its
 specification in plain Python, drawing from the same splitmix64 stream, so the tests can compare
@@ -99,7 +99,7 @@ def _roulette(prob: np.ndarray, cap: list[int], rng: SplitMix64) -> list[int]:
     return sample
 
 
-def pbil_reference(
+def pbil_plain(
     inst: Instance,
     tour: np.ndarray,
     *,

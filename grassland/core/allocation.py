@@ -18,12 +18,12 @@ marked ``proven=False`` (a plan found is never replaced by "no feasible plan").
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from grassland.core import budget
-from grassland.core.evaluator import tour_legs
 from grassland.core.instance import Instance
 
 #: Bytes the dynamic programme holds per candidate label while it filters a stage (the label
@@ -47,15 +47,86 @@ class Allocation:
         return self.sigma is not None
 
 
-def _seed_cap(inst: Instance) -> float:
-    return inst.seed_limit
+class InstanceArrays(NamedTuple):
+    """What the allocation kernels read of an instance, as numba-ready arrays and floats.
+
+    ``q``, ``u`` (unit energy), ``cap`` per area index; ``dist`` the ``(n + 1, n + 1)`` distance
+    matrix (node 0 the base); ``limit`` the battery, ``seed_cap`` the seed capacity with its
+    tolerance (:attr:`grassland.core.instance.Instance.seed_limit`). Built by
+    :func:`instance_arrays`; :func:`tour_data` cuts one tour out of it.
+    """
+
+    q: np.ndarray
+    u: np.ndarray
+    cap: np.ndarray
+    dist: np.ndarray
+    mass: float
+    k: float
+    limit: float
+    seed_cap: float
+
+
+class TourData(NamedTuple):
+    """One tour in *position order*, the first argument of every allocation kernel.
+
+    ``q[t]``, ``u[t]`` and ``cap[t]`` of the area visited ``t``-th, ``d`` the ``n + 1`` leg
+    lengths (``d[n]`` the leg home), and the instance's constants (:class:`InstanceArrays`).
+    Built only by :func:`tour_data`, in Python and inside the batch kernels alike.
+    """
+
+    q: np.ndarray
+    u: np.ndarray
+    d: np.ndarray
+    cap: np.ndarray
+    mass: float
+    k: float
+    limit: float
+    seed_cap: float
+
+
+def instance_arrays(inst: Instance) -> InstanceArrays:
+    """The :class:`InstanceArrays` of ``inst`` (contiguous arrays, plain floats)."""
+    return InstanceArrays(
+        np.ascontiguousarray(inst.q),
+        np.ascontiguousarray(inst.unit_energy),
+        np.ascontiguousarray(inst.cap),
+        np.ascontiguousarray(inst.dist),
+        float(inst.mass),
+        float(inst.k),
+        float(inst.energy_limit),
+        float(inst.seed_limit),
+    )
 
 
 @numba.njit(cache=True)
-def plan_energy(
-    sigma: np.ndarray, q: np.ndarray, u: np.ndarray, d: np.ndarray, mass: float, k: float
-) -> tuple[float, float]:
-    """(energy, take-off seed load) of ``sigma`` on one tour in position order."""
+def tour_data(arrays: InstanceArrays, tour: np.ndarray) -> TourData:
+    """The :class:`TourData` of ``tour`` (area indices, int64): the one place it is built."""
+    n = tour.shape[0]
+    q = np.empty(n)
+    u = np.empty(n)
+    cap = np.empty(n, dtype=np.int64)
+    d = np.empty(n + 1)
+    prev = 0
+    for t in range(n):
+        a = tour[t]
+        q[t] = arrays.q[a]
+        u[t] = arrays.u[a]
+        cap[t] = arrays.cap[a]
+        d[t] = arrays.dist[prev, a + 1]
+        prev = a + 1
+    d[n] = arrays.dist[prev, 0]
+    return TourData(q, u, d, cap, arrays.mass, arrays.k, arrays.limit, arrays.seed_cap)
+
+
+def tour_data_of(inst: Instance, tour: np.ndarray) -> TourData:
+    """:func:`tour_data` of ``tour`` on ``inst`` (from Python)."""
+    return tour_data(instance_arrays(inst), np.ascontiguousarray(tour, dtype=np.int64))
+
+
+@numba.njit(cache=True)
+def plan_energy(sigma: np.ndarray, td: TourData) -> tuple[float, float]:
+    """(energy, take-off seed load) of ``sigma`` on the tour ``td``."""
+    q, u, d, mass, k = td.q, td.u, td.d, td.mass, td.k
     n = q.shape[0]
     load = 0.0
     e = 0.0
@@ -66,11 +137,11 @@ def plan_energy(
     return e + k * d[n] * mass * np.sqrt(mass), load
 
 
-
 @numba.njit(cache=True)
-def growth_state(sigma: np.ndarray, q: np.ndarray, mass: float) -> tuple[np.ndarray, np.ndarray]:
+def growth_state(sigma: np.ndarray, td: TourData) -> tuple[np.ndarray, np.ndarray]:
     """The state :func:`grow_steps` keeps between steps: ``loads[t]``, the seed load carried into
     position ``t`` (everything sown from ``t`` on), and ``pw[t] = (M + loads[t]) ** 1.5``."""
+    q, mass = td.q, td.mass
     n = q.shape[0]
     loads = np.empty(n)
     pw = np.empty(n)  # (M + L_t) ** 1.5 of each leg, computed as below, kept between steps
@@ -89,14 +160,7 @@ def grow_steps(
     loads: np.ndarray,
     pw: np.ndarray,
     energy: float,
-    q: np.ndarray,
-    u: np.ndarray,
-    d: np.ndarray,
-    cap: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
+    td: TourData,
     max_steps: int,
 ) -> tuple[float, int, bool]:
     """At most ``max_steps`` units of :func:`grow_cheapest` (all of them if ``max_steps < 0``).
@@ -107,6 +171,8 @@ def grow_steps(
     :func:`grow_cheapest`; ``finished`` is False when the step budget ran out before the cheapest
     unit stopped fitting.
     """
+    q, u, d, cap, mass, k = td.q, td.u, td.d, td.cap, td.mass, td.k
+    limit, seed_cap = td.limit, td.seed_cap
     n = q.shape[0]
     evals = 0
     steps = 0
@@ -140,17 +206,7 @@ def grow_steps(
 
 
 @numba.njit(cache=True)
-def grow_cheapest(
-    sigma: np.ndarray,
-    q: np.ndarray,
-    u: np.ndarray,
-    d: np.ndarray,
-    cap: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    seed_cap: float,
-) -> tuple[float, int]:
+def grow_cheapest(sigma: np.ndarray, td: TourData) -> tuple[float, int]:
     """Grow ``sigma`` in place: add the unit of least marginal energy while the plan stays feasible.
 
     This is MRELS, and the greedy allocation when started from ``sigma = 1``.
@@ -160,11 +216,9 @@ def grow_cheapest(
     marginal energy is computed (a full plan energy touches ``n + 1`` legs; the heuristics count
     ``legs / (n + 1)`` evaluations, docs/heuristics.md).
     """
-    loads, pw = growth_state(sigma, q, mass)
-    energy, _ = plan_energy(sigma, q, u, d, mass, k)
-    energy, evals, _ = grow_steps(
-        sigma, loads, pw, energy, q, u, d, cap, mass, k, limit, seed_cap, -1
-    )
+    loads, pw = growth_state(sigma, td)
+    energy, _ = plan_energy(sigma, td)
+    energy, evals, _ = grow_steps(sigma, loads, pw, energy, td, -1)
     return energy, evals
 
 
@@ -184,25 +238,19 @@ def greedy_allocation(inst: Instance, tour: np.ndarray) -> Allocation:
     the full growth takes seconds.
     """
     tour = np.asarray(tour, dtype=np.int64)
-    q = np.ascontiguousarray(inst.q[tour])
-    u = np.ascontiguousarray(inst.unit_energy[tour])
-    d = tour_legs(inst, tour)
-    cap = np.ascontiguousarray(inst.cap[tour])
-    mass, k, limit, seed_cap = float(inst.mass), float(inst.k), inst.energy_limit, _seed_cap(inst)
+    td = tour_data_of(inst, tour)
     sigma = np.ones(tour.size, dtype=np.int64)
-    energy, load = plan_energy(sigma, q, u, d, mass, k)
-    if energy > limit or load > seed_cap:
+    energy, load = plan_energy(sigma, td)
+    if energy > td.limit or load > td.seed_cap:
         return Allocation(None, 0, float(energy))
     if budget.deadline() is None:
-        energy, _ = grow_cheapest(sigma, q, u, d, cap, mass, k, limit, seed_cap)
+        energy, _ = grow_cheapest(sigma, td)
         return Allocation(sigma, int(sigma.sum()), float(energy))
-    loads, pw = growth_state(sigma, q, mass)
-    energy, _ = plan_energy(sigma, q, u, d, mass, k)
+    loads, pw = growth_state(sigma, td)
+    energy, _ = plan_energy(sigma, td)
     chunk = max(1, _CHUNK_WORK // max(1, tour.size * tour.size))
     while True:
-        energy, _, finished = grow_steps(
-            sigma, loads, pw, energy, q, u, d, cap, mass, k, limit, seed_cap, chunk
-        )
+        energy, _, finished = grow_steps(sigma, loads, pw, energy, td, chunk)
         if finished:
             return Allocation(sigma, int(sigma.sum()), float(energy))
         if budget.expired(budget.GRACE):
@@ -250,12 +298,10 @@ def _exact_dp(
     inst: Instance, tour: np.ndarray, greedy: Allocation, lower: int | None
 ) -> Allocation:
     n = tour.size
-    q = inst.q[tour]
-    u = inst.unit_energy[tour]
-    d = tour_legs(inst, tour)
-    mass, k, limit, seed_cap = inst.mass, inst.k, inst.energy_limit, _seed_cap(inst)
+    td = tour_data_of(inst, tour)
+    q, u, d, mass, k, limit, seed_cap = td.q, td.u, td.d, td.mass, td.k, td.limit, td.seed_cap
     # units beyond what the battery can pay for are never feasible: clip the capacities
-    spare = limit - float(plan_energy(np.ones(n, dtype=np.int64), q, u, d, mass, k)[0])
+    spare = limit - float(plan_energy(np.ones(n, dtype=np.int64), td)[0])
     with np.errstate(divide="ignore", invalid="ignore"):
         # one unit of slack against rounding: the energy test below is the exact one
         by_battery = np.where(u > 0, 2.0 + np.floor(np.maximum(spare, 0.0) / u), np.inf)

@@ -1,13 +1,13 @@
-"""MRELS worked by hand on a 3-area line, against its plain reference and the core greedy; ILS."""
+"""MRELS worked by hand on a 3-area line, against its plain-Python copy and the core greedy; ILS."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from grassland.heuristics.allocate import allocate, ils_start_share
 from grassland.heuristics.ils import ils
-from grassland.heuristics.mrels import mrels, mrels_reference
+from grassland.heuristics.mrels import mrels, mrels_plain
 from grassland.heuristics.params import HeuristicParams
+from grassland.heuristics.seeding import allocate, ils_start_share
 
 from grassland.core.allocation import greedy_allocation
 from grassland.core.evaluator import evaluate
@@ -48,7 +48,7 @@ def test_mrels_by_hand() -> None:
     assert out.restored == 5
     assert out.energy == pytest.approx(e3, rel=1e-12)
     assert evaluate(inst, tour, out.sigma).total == pytest.approx(e3, rel=1e-12)
-    ref = mrels_reference(inst, tour, np.ones(3, dtype=np.int64))
+    ref = mrels_plain(inst, tour, np.ones(3, dtype=np.int64))
     assert ref.sigma.tolist() == [2, 2, 1]
     # with room for the last unit too, everything is filled
     assert mrels(line_instance(e4 + 1e-6), tour, np.ones(3)).sigma.tolist() == [2, 2, 2]
@@ -60,13 +60,13 @@ def test_mrels_refuses_an_infeasible_start() -> None:
 
 
 @pytest.mark.parametrize("name", ["small-s600-n6-i2", "paper-s900-n15-i1"])
-def test_mrels_kernel_equals_reference_and_greedy(name: str) -> None:
+def test_mrels_kernel_equals_plain_copy_and_greedy(name: str) -> None:
     inst = read_instance(INSTANCES / f"{name}.json")
     rng = np.random.default_rng(11)
     for _ in range(4):
         tour = rng.permutation(inst.n)
         fast = mrels(inst, tour, np.ones(inst.n))
-        ref = mrels_reference(inst, tour, np.ones(inst.n))
+        ref = mrels_plain(inst, tour, np.ones(inst.n))
         core = greedy_allocation(inst, tour)
         assert fast.sigma.tolist() == ref.sigma.tolist()
         assert core.sigma is not None and fast.sigma.tolist() == core.sigma.tolist()

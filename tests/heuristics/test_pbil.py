@@ -1,21 +1,22 @@
 """PBIL: the update rule on a fixed elite, the random stream, and the fast kernel against the
-plain reference, draw for draw."""
+plain-Python copy, draw for draw."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from grassland.heuristics import kernels
-from grassland.heuristics.allocate import allocate, stream_seeds
 from grassland.heuristics.params import HeuristicParams
 from grassland.heuristics.pbil import (
     SplitMix64,
     initial_probabilities,
-    pbil_reference,
+    pbil_plain,
     pbil_update,
 )
+from grassland.heuristics.seeding import allocate, stream_seeds
 
-from grassland.core.evaluator import energy_batch, evaluate, tour_legs
+from grassland.core.allocation import plan_energy, tour_data_of
+from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.instance import read_instance
 from tests.conftest import INSTANCES
 
@@ -49,9 +50,7 @@ def test_kernel_energy_matches_the_evaluator() -> None:
     for _ in range(20):
         tour = rng.permutation(inst.n)
         sigma = rng.integers(1, inst.cap[tour] + 1)
-        e, _ = kernels.plan_energy(
-            sigma, inst.q[tour], inst.unit_energy[tour], tour_legs(inst, tour), inst.mass, inst.k
-        )
+        e, _ = plan_energy(sigma, tour_data_of(inst, tour))
         assert e == pytest.approx(evaluate(inst, tour, sigma).total, rel=1e-12)
         assert e == pytest.approx(energy_batch(inst, tour, sigma[None, :])[0], rel=1e-12)
 
@@ -65,23 +64,23 @@ def _kernel(  # type: ignore[no-untyped-def]
     init = prob is None
     if prob is None:
         prob = np.zeros((inst.n, int(inst.cap.max())))
-    restored, energy, legs = kernels.pbil_tour(
-        inst.q[tour], inst.unit_energy[tour], tour_legs(inst, tour), inst.cap[tour],
-        inst.mass, inst.k, inst.energy_limit, np.inf, 10, iterations, 0.2, 3, False,
-        kernels.INFEASIBLE_CODES[infeasible], redraws, kernels.SELECTION_CODES[selection],
-        tournament_size, prob, init, budget, state, out,
+    td = tour_data_of(inst, tour)._replace(seed_cap=np.inf)
+    pbil = kernels.PbilSettings(
+        10, iterations, 0.2, 3, kernels.code(kernels.Infeasible, infeasible), redraws,
+        kernels.code(kernels.Selection, selection), tournament_size,
     )
+    restored, energy, legs = kernels.pbil_tour(td, pbil, False, prob, init, budget, state, out)
     return out, restored, energy, legs
 
 
 @pytest.mark.parametrize("name", ["small-s500-n6-i1", "small-s1000-n8-i3", "paper-s800-n15-i4"])
-def test_kernel_equals_reference(name: str) -> None:
+def test_kernel_equals_plain_copy(name: str) -> None:
     inst = read_instance(INSTANCES / f"{name}.json")
     rng = np.random.default_rng(7)
     for _ in range(3):
         tour = rng.permutation(inst.n).astype(np.int64)
         seed = int(stream_seeds(rng, 1)[0])
-        ref, ref_legs = pbil_reference(
+        ref, ref_legs = pbil_plain(
             inst, tour, population=10, iterations=6, learning_rate=0.2, n_elite=3, seed=seed
         )
         out, restored, energy, legs = _kernel(inst, tour, seed)
@@ -96,15 +95,15 @@ def test_kernel_equals_reference(name: str) -> None:
 
 @pytest.mark.parametrize("infeasible", ["boundary", "reject", "drop", "penalty"])
 @pytest.mark.parametrize("selection", ["truncation", "tournament"])
-def test_every_reading_equals_the_reference(infeasible: str, selection: str) -> None:
-    """Each reading of the kernel is the plain reference's, draw for draw, on a tight battery."""
+def test_every_reading_equals_the_plain_copy(infeasible: str, selection: str) -> None:
+    """Each reading of the kernel is the plain-Python copy's, draw for draw, on a tight battery."""
     inst = read_instance(INSTANCES / "paper-s1000-n15-i2.json")
     rng = np.random.default_rng(11)
     for _ in range(2):
         tour = rng.permutation(inst.n).astype(np.int64)
         seed = int(stream_seeds(rng, 1)[0])
         kw = {"infeasible": infeasible, "redraws": 3, "selection": selection}
-        ref, ref_legs = pbil_reference(
+        ref, ref_legs = pbil_plain(
             inst, tour, population=10, iterations=8, learning_rate=0.2, n_elite=3, seed=seed, **kw
         )
         out, restored, _, legs = _kernel(inst, tour, seed, iterations=8, **kw)
@@ -113,13 +112,13 @@ def test_every_reading_equals_the_reference(infeasible: str, selection: str) -> 
         assert evaluate(inst, tour, out).feasible and restored == out.sum()
 
 
-def test_carried_model_equals_the_reference_and_is_updated() -> None:
+def test_carried_model_equals_the_plain_copy_and_is_updated() -> None:
     inst = read_instance(INSTANCES / "paper-s700-n15-i1.json")
     tour = np.random.default_rng(2).permutation(inst.n).astype(np.int64)
     prob_ref = initial_probabilities(inst.cap[tour])
     prob_ker = prob_ref.copy()
     for seed in (5, 6):  # the second tour starts from the model the first one left
-        ref, _ = pbil_reference(
+        ref, _ = pbil_plain(
             inst, tour, population=10, iterations=5, learning_rate=0.2, n_elite=3, seed=seed,
             infeasible="penalty", prob=prob_ref,
         )

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from grassland.heuristics.allocate import allocate_batch, counter_for
 from grassland.heuristics.coop_dp import neighbourhood_perms
 from grassland.heuristics.ha import distance_ha, tour_lengths
 from grassland.heuristics.params import TODAY, HeuristicParams
+from grassland.heuristics.seeding import allocate_batch, counter_for
 
 from grassland.app import algorithms
 from grassland.core.errors import InputError
@@ -133,14 +133,14 @@ def test_ils_budget_pbil_spends_pbils_count_per_tour() -> None:
 
 def test_mrels_steps_count_their_fraction() -> None:
     """Greedy = one full plan (sigma = 1) + MRELS steps at (p + 1) / (n + 1) each."""
-    from grassland.heuristics.mrels import mrels_reference
+    from grassland.heuristics.mrels import mrels_plain
 
     inst = read_instance(INSTANCES / "paper-s700-n15-i3.json")
     tour = np.arange(inst.n, dtype=np.int64)
     counter = counter_for(inst)
     allocate_batch(inst, tour[None, :], "greedy", HeuristicParams(), np.random.default_rng(0),
                    counter)  # fmt: skip
-    ref = mrels_reference(inst, tour, np.ones(inst.n, dtype=np.int64))
+    ref = mrels_plain(inst, tour, np.ones(inst.n, dtype=np.int64))
     assert counter.legs == (inst.n + 1) + ref.legs
     assert counter.evaluations == pytest.approx(1 + ref.evaluations)
     assert 1 < counter.evaluations < 1 + ref.sigma.sum() * inst.n

@@ -1,7 +1,11 @@
-"""The allocation stage for fixed tours: PBIL (+ MRELS), ILS + MRELS, greedy, exact.
+"""The seeding stage of the heuristics: how many seed units ``sigma`` each area of a fixed tour
+gets, by PBIL (+ MRELS), ILS + MRELS, greedy or exact, and the evaluation budget it spends.
 
 ``allocate`` is the one entry point the cooperative loop and the noncooperative baselines share;
-``allocate_batch`` scores many tours in one numba call (the cooperative loop's hot path).
+``allocate_batch`` scores many tours in one numba call (the cooperative loop's hot path, the
+kernels of :mod:`grassland.heuristics.kernels`). The allocation of the core model
+(:mod:`grassland.core.allocation`: greedy and the exact DP used to score a tour) is what this stage
+calls for ``greedy`` and ``exact`` one tour at a time.
 """
 
 from __future__ import annotations
@@ -13,7 +17,12 @@ from typing import Any
 import numba
 import numpy as np
 
-from grassland.core.allocation import Allocation, exact_allocation, greedy_allocation
+from grassland.core.allocation import (
+    Allocation,
+    exact_allocation,
+    greedy_allocation,
+    instance_arrays,
+)
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance
 
@@ -21,6 +30,8 @@ from . import kernels
 from .params import HeuristicParams
 
 METHODS = ("pbilm", "pbil", "ils", "greedy", "exact")
+#: The methods with a batch kernel (:class:`grassland.heuristics.kernels.Method`).
+BATCH_METHODS = tuple(m.name.lower() for m in kernels.Method)
 
 
 @dataclass
@@ -89,10 +100,6 @@ def ils_start_share(inst: Instance) -> float:
     return 0.10
 
 
-def _seed_cap(inst: Instance) -> float:
-    return inst.seed_limit
-
-
 def stream_seeds(rng: np.random.Generator, size: int) -> np.ndarray:
     """Seeds of the per-tour splitmix64 streams, drawn from the caller's generator."""
     return rng.integers(0, 2**63 - 1, size=size, dtype=np.int64).astype(np.uint64)
@@ -109,6 +116,28 @@ def initial_model(inst: Instance) -> np.ndarray:
     for a, c in enumerate(inst.cap):
         model[a, : int(c)] = 1.0 / int(c)
     return model
+
+
+def kernel_settings(
+    inst: Instance, params: HeuristicParams, n: int
+) -> tuple[kernels.PbilSettings, kernels.IlsSettings]:
+    """The kernels' parameter records for tours of ``n`` areas of ``inst`` under ``params``."""
+    if params.ils_budget == "pbil":  # as many evaluations per tour as PBIL's NP x T_max
+        kicks, ils_budget = UNBOUNDED, params.population * params.iterations * (n + 1)
+    else:  # T_max kicks, whatever they cost (commit b0bd558)
+        kicks, ils_budget = params.iterations, -1
+    pbil = kernels.PbilSettings(
+        params.population,
+        params.iterations,
+        float(params.learning_rate),
+        params.n_elite,
+        kernels.code(kernels.Infeasible, params.infeasible),
+        params.redraws,
+        kernels.code(kernels.Selection, params.selection),
+        params.tournament_size,
+    )
+    ils = kernels.IlsSettings(ils_start_share(inst), kicks, params.ils_strength, ils_budget)
+    return pbil, ils
 
 
 def allocate_batch(
@@ -138,54 +167,25 @@ def allocate_batch(
         ``restored[b]`` is ``-1`` where no feasible sigma was found for tour ``b``;
         ``sigmas[b]`` is aligned with ``tours[b]``.
     """
-    if method not in kernels.METHOD_CODES:
+    if method not in BATCH_METHODS:
         raise InputError(f"allocation method {method!r} has no batch kernel")
     tours = np.ascontiguousarray(np.atleast_2d(tours), dtype=np.int64)
     b, n = tours.shape
-    sigmas = np.ones((b, n), dtype=np.int64)
-    restored = np.empty(b, dtype=np.int64)
-    energy = np.empty(b)
-    evals = np.empty(b, dtype=np.int64)
+    out = kernels.BatchOut(
+        np.ones((b, n), dtype=np.int64),
+        np.empty(b, dtype=np.int64),
+        np.empty(b),
+        np.empty(b, dtype=np.int64),
+    )
     seeds = stream_seeds(rng, b)
     carried = model is not None
     if model is None:
         model = np.zeros((1, int(inst.cap.max())))
     budget = np.array([-1 if counter is None else counter.remaining_legs()], dtype=np.int64)
-    if params.ils_budget == "pbil":  # as many evaluations per tour as PBIL's NP x T_max
-        kicks, ils_budget = UNBOUNDED, params.population * params.iterations * (n + 1)
-    else:  # T_max kicks, whatever they cost (commit b0bd558)
-        kicks, ils_budget = params.iterations, -1
+    pbil, ils = kernel_settings(inst, params, n)
     args = (
-        kernels.METHOD_CODES[method],
-        tours,
-        seeds,
-        np.ascontiguousarray(inst.q),
-        np.ascontiguousarray(inst.unit_energy),
-        np.ascontiguousarray(inst.cap),
-        np.ascontiguousarray(inst.dist),
-        float(inst.mass),
-        float(inst.k),
-        float(inst.energy_limit),
-        float(_seed_cap(inst)),
-        params.population,
-        params.iterations,
-        float(params.learning_rate),
-        params.n_elite,
-        kernels.INFEASIBLE_CODES[params.infeasible],
-        params.redraws,
-        kernels.SELECTION_CODES[params.selection],
-        params.tournament_size,
-        carried,
-        model,
-        ils_start_share(inst),
-        params.ils_strength,
-        kicks,
-        ils_budget,
-        budget,
-        sigmas,
-        restored,
-        energy,
-        evals,
+        kernels.code(kernels.Method, method), tours, seeds, instance_arrays(inst), pbil, ils,
+        carried, model, budget, out,
     )
     if params.threads > 1 and b > 1 and not carried and budget[0] < 0:
         numba.set_num_threads(min(params.threads, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
@@ -193,9 +193,9 @@ def allocate_batch(
     else:  # a carried model and a budget are consumed tour after tour
         kernels.allocate_batch_serial(*args)
     if counter is not None:
-        for r, ev in zip(restored, evals, strict=True):
+        for r, ev in zip(out.restored, out.evals, strict=True):
             counter.add_legs(int(ev), int(r))
-    return restored, sigmas, energy
+    return out.restored, out.sigmas, out.energy
 
 
 def allocate(
