@@ -7,7 +7,7 @@ it has. The guard kills a run that has not returned at ``T + 3/4`` of the slack,
 always holds; the ``stop`` column says whether the algorithm stopped by itself (``self``), was
 killed (``killed``: it did not watch the clock; the plan is then the best one the run had
 published, if any), or ran out of memory (``memory_limit``).
-``restored`` is re-scored by the core evaluator; ``greedy`` is what the greedy reference restores
+``restored`` is re-scored by the core evaluator; ``greedy`` is what the `greedy` algorithm restores
 on the same instance (a run that returns no plan where greedy finds one lost a plan).
 
 A second table times Ctrl-C: ``grassland solve`` without a time limit in a subprocess on the

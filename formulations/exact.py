@@ -4,7 +4,7 @@ The top layer (:mod:`grassland.app.warm_start`) finds a truly feasible incumbent
 a cheap tour search, both heuristics) and hands it to :func:`solve` here, whose proof is the
 MILP + outer approximation of :mod:`grassland.formulations.solve` (``method="milp"``) or the
 labelling search of :mod:`grassland.formulations.labelling` (``method="labelling"``). The default
-``"auto"`` takes the MILP (the reference model of Eq. 12) up to ``AUTO_MILP_MAX_N`` areas, where it
+``"auto"`` takes the MILP (the paper's model, Eq. 12) up to ``AUTO_MILP_MAX_N`` areas, where it
 proves optima in seconds, and the labelling search above that (10-500 times faster from N = 12 on;
 the MILP again beyond the labelling's ``MAX_AREAS``). ``formulations`` never
 imports ``heuristics``: the incumbent travels as a plain ``(tour, sigma)`` argument.

@@ -432,30 +432,19 @@ def ils_tour(
 
 
 @numba.njit(cache=True)
-def _one(
-    method: int,
-    td: TourData,
-    pbil: PbilSettings,
-    ils: IlsSettings,
-    prob: np.ndarray,
-    init: bool,
-    budget: int,
-    state: np.ndarray,
-    out_sigma: np.ndarray,
-) -> tuple[int, float, int]:
-    if method == Method.ILS:
-        return ils_tour(td, ils, budget, state, out_sigma)
-    if method == Method.GREEDY:  # greedy = MRELS from sigma = 1
-        out_sigma[:] = 1
-        e, load = plan_energy(out_sigma, td)
-        if e > td.limit or load > td.seed_cap:
-            return -1, e, td.q.shape[0] + 1
-        e, used = grow_cheapest(out_sigma, td)
-        r = 0
-        for t in range(td.q.shape[0]):
-            r += out_sigma[t]
-        return r, e, used + td.q.shape[0] + 1
-    return pbil_tour(td, pbil, method == Method.PBILM, prob, init, budget, state, out_sigma)
+def _greedy_tour(td: TourData, out_sigma: np.ndarray) -> tuple[int, float, int]:
+    """Greedy = MRELS from ``sigma = 1``; returns (restored, energy, legs), restored ``-1`` if
+    even ``sigma = 1`` is infeasible."""
+    n = td.q.shape[0]
+    out_sigma[:] = 1
+    e, load = plan_energy(out_sigma, td)
+    if e > td.limit or load > td.seed_cap:
+        return -1, e, n + 1
+    e, used = grow_cheapest(out_sigma, td)
+    r = 0
+    for t in range(n):
+        r += out_sigma[t]
+    return r, e, used + n + 1
 
 
 def _batch_body(
@@ -495,7 +484,15 @@ def _batch_body(
                 prob[t, :] = model[tour[t], :]
         state = np.empty(1, dtype=np.uint64)
         state[0] = seeds[b]
-        r, e, ev = _one(method, td, pbil, ils, prob, not carried, left, state, out.sigmas[b])
+        sigma = out.sigmas[b]
+        if method == Method.ILS:
+            r, e, ev = ils_tour(td, ils, left, state, sigma)
+        elif method == Method.GREEDY:
+            r, e, ev = _greedy_tour(td, sigma)
+        else:
+            r, e, ev = pbil_tour(
+                td, pbil, method == Method.PBILM, prob, not carried, left, state, sigma
+            )
         if carried and method <= Method.PBIL:
             for t in range(n):
                 model[tour[t], :] = prob[t, :]

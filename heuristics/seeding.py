@@ -198,17 +198,11 @@ def allocate_batch(
     return out.restored, out.sigmas, out.energy
 
 
-def allocate(
-    inst: Instance,
-    tour: np.ndarray,
-    method: str,
-    params: HeuristicParams,
-    rng: np.random.Generator,
-    counter: EvaluationCounter | None = None,
-    *,
-    model: np.ndarray | None = None,
-) -> Allocation:
-    """Best sigma found for a fixed ``tour`` by ``method``.
+def allocate(inst: Instance, tour: np.ndarray, method: str, params: HeuristicParams,
+             rng: np.random.Generator, counter: EvaluationCounter | None = None, *,
+             model: np.ndarray | None = None) -> Allocation:  # fmt: skip
+    """Best sigma found for a fixed ``tour`` by ``method`` (the parameters of
+    :func:`allocate_batch`, for one tour, and also ``greedy`` and ``exact``).
 
     Parameters
     ----------

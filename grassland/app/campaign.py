@@ -171,22 +171,15 @@ def execute(task: Task) -> RunRecord:
             memory_limit=task.memory_limit, isolate=task.isolate, persistent=True,
         )  # fmt: skip
         data, _ = build_solution(inst, algorithm, seed, result)
-        record = RunRecord.from_solution(data, params_key=pkey, **common, finished_at=_now())
+        return RunRecord.from_solution(data, params_key=pkey, **common, finished_at=_now())
     except runner.RunFailed as exc:  # out of memory, raised, or died: a failed run
-        record = RunRecord(
-            instance=inst_name, algorithm=algorithm, seed=seed, params_key=pkey, status="error",
-            runtime_s=time.perf_counter() - start,
-            error=f"{exc.kind}: {exc.message}\n{exc.details}",
-            finished_at=_now(), **common,
-        )  # fmt: skip
+        error = f"{exc.kind}: {exc.message}\n{exc.details}"
     except Exception as exc:  # noqa: BLE001 - a failed run is a result too
-        record = RunRecord(
-            instance=inst_name, algorithm=algorithm, seed=seed, params_key=pkey, status="error",
-            runtime_s=time.perf_counter() - start,
-            error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
-            finished_at=_now(), **common,
-        )  # fmt: skip
-    return record
+        error = f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"
+    return RunRecord(
+        instance=inst_name, algorithm=algorithm, seed=seed, params_key=pkey, status="error",
+        runtime_s=time.perf_counter() - start, error=error, finished_at=_now(), **common,
+    )  # fmt: skip
 
 
 def _now() -> str:

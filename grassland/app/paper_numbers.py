@@ -20,33 +20,42 @@ PAPER_N = 15
 # (best, average (rounded by the paper), SD) per scenario side
 _Row = dict[int, tuple[float, float, float]]
 
-SOLUTION_RESULTS: dict[str, _Row] = {
-    "chapbilm": {500: (37, 35, 1.00), 600: (41, 40, 0.54), 700: (52, 49, 1.36),
-                 800: (54, 52, 1.04), 900: (58, 56, 1.24), 1000: (79, 77, 1.13)},
-    "chails": {500: (37, 35, 0.88), 600: (36, 36, 0.50), 700: (49, 47, 1.11),
-               800: (50, 46, 2.40), 900: (59, 56, 1.40), 1000: (75, 72, 1.44)},
-    "ha-pbilm": {500: (35, 30, 2.83), 600: (37, 32, 2.92), 700: (47, 37, 5.32),
-                 800: (49, 40, 5.77), 900: (57, 43, 7.02), 1000: (74, 57, 10.94)},
-    "ha-ils": {500: (36, 32, 2.18), 600: (35, 30, 3.42), 700: (49, 38, 5.94),
-               800: (46, 37, 5.67), 900: (56, 42, 8.04), 1000: (70, 57, 6.81)},
-    "ortools-pbilm": {500: (33, 31, 1.09), 600: (33, 30, 1.56), 700: (38, 35, 2.09),
-                      800: (49, 43, 4.39), 900: (46, 41, 3.14), 1000: (73, 64, 6.90)},
-    "ortools-ils": {500: (33, 33, 0.0), 600: (29, 29, 0.0), 700: (36, 36, 0.0),
-                    800: (35, 35, 0.0), 900: (42, 42, 0.0), 1000: (65, 65, 0.0)},
-}  # fmt: skip
+#: Table "Solution-results", then the PBIL-only rows that Table "Local-Search-Solution-results"
+#: adds: best, average (as rounded by the paper) and SD per scenario side, as typed in.
+_RESULTS_TABLE = """
+side           500           600           700           800           900           1000
+chapbilm       37 35 1.00    41 40 0.54    52 49 1.36    54 52 1.04    58 56 1.24    79 77 1.13
+chails         37 35 0.88    36 36 0.50    49 47 1.11    50 46 2.40    59 56 1.40    75 72 1.44
+ha-pbilm       35 30 2.83    37 32 2.92    47 37 5.32    49 40 5.77    57 43 7.02    74 57 10.94
+ha-ils         36 32 2.18    35 30 3.42    49 38 5.94    46 37 5.67    56 42 8.04    70 57 6.81
+ortools-pbilm  33 31 1.09    33 30 1.56    38 35 2.09    49 43 4.39    46 41 3.14    73 64 6.90
+ortools-ils    33 33 0.00    29 29 0.00    36 36 0.00    35 35 0.00    42 42 0.00    65 65 0.00
+# the local-search table's rows that the solution table does not already hold
+chapbil        35 30 2.48    38 32 2.52    47 38 4.62    49 43 3.12    53 45 3.57    75 54 9.54
+ha-pbil        33 28 2.00    36 29 3.21    42 32 4.13    48 36 5.87    52 36 6.18    76 41 11.30
+ortools-pbil   31 29 0.60    33 29 1.80    36 33 1.98    47 40 5.62    45 39 3.99    69 57 10.25
+"""
 
-#: The columns of the local-search table that the solution table does not already hold.
-LOCAL_SEARCH_EXTRA: dict[str, _Row] = {
-    "chapbil": {500: (35, 30, 2.48), 600: (38, 32, 2.52), 700: (47, 38, 4.62),
-                800: (49, 43, 3.12), 900: (53, 45, 3.57), 1000: (75, 54, 9.54)},
-    "ha-pbil": {500: (33, 28, 2.00), 600: (36, 29, 3.21), 700: (42, 32, 4.13),
-                800: (48, 36, 5.87), 900: (52, 36, 6.18), 1000: (76, 41, 11.30)},
-    "ortools-pbil": {500: (31, 29, 0.60), 600: (33, 29, 1.80), 700: (36, 33, 1.98),
-                     800: (47, 40, 5.62), 900: (45, 39, 3.99), 1000: (69, 57, 10.25)},
-}  # fmt: skip
+
+def _parse_results(text: str) -> dict[str, _Row]:
+    """:data:`RESULTS` from :data:`_RESULTS_TABLE` (integers stay integers, as in the paper)."""
+    lines = [line for line in text.strip().splitlines() if not line.startswith("#")]
+    sides = [int(x) for x in lines[0].split()[1:]]
+    assert tuple(sides) == SIDES
+    out: dict[str, _Row] = {}
+    for line in lines[1:]:
+        name, *cells = line.split()
+        values: list[float] = [float(c) if "." in c else int(c) for c in cells]
+        row: _Row = {}
+        for i, side in enumerate(sides):
+            best, avg, sd = values[3 * i : 3 * i + 3]
+            row[side] = (best, avg, sd)
+        out[name] = row
+    return out
+
 
 #: Every (best, avg, SD) the paper reports, by algorithm.
-RESULTS: dict[str, _Row] = {**SOLUTION_RESULTS, **LOCAL_SEARCH_EXTRA}
+RESULTS: dict[str, _Row] = _parse_results(_RESULTS_TABLE)
 
 #: Percentage improvement of CHAPBILM's average over each algorithm's average (the paper computed
 #: it from unrounded averages).
@@ -61,18 +70,26 @@ IMPROVEMENT: dict[str, dict[int, float]] = {
     "ortools-ils": {500: 6.27, 600: 38.28, 700: 34.81, 800: 49.43, 900: 33.17, 1000: 18.20},
 }
 
+#: Table "Optimal-Shortest-Path" as typed in: per scenario side the shortest path | the optimal
+#: one (area ids in visiting order, without the base).
+_PATHS_TABLE = """
+500   14 3 2 10 13 8 7 15 5 9 4 12 1 11 6  |  6 11 1 12 4 2 3 14 10 15 13 7 5 9 8
+600   3 13 5 11 12 8 2 15 6 9 7 4 14 1 10  |  10 1 4 14 7 12 6 13 3 11 5 15 2 8 9
+700   12 2 7 9 8 4 15 6 14 13 3 11 1 5 10  |  5 10 11 3 15 13 14 4 1 8 7 6 12 2 9
+800   4 7 11 10 1 15 12 8 2 6 14 3 9 13 5  |  5 13 7 4 8 6 11 14 10 3 2 12 1 15 9
+900   8 13 5 12 2 11 6 15 14 7 1 9 3 4 10  |  4 10 1 7 3 8 13 15 6 12 2 11 5 14 9
+1000  12 11 8 7 10 5 1 3 15 6 14 2 9 13 4  |  4 12 11 10 8 1 15 3 13 5 7 2 6 14 9
+"""
+
+
+def _parse_paths(text: str) -> dict[int, tuple[tuple[int, ...], tuple[int, ...]]]:
+    """:data:`PATHS` from :data:`_PATHS_TABLE`."""
+    out: dict[int, tuple[tuple[int, ...], tuple[int, ...]]] = {}
+    for line in text.strip().splitlines():
+        side, shortest, optimal = line[:6], *line[6:].split("|")
+        out[int(side)] = (tuple(map(int, shortest.split())), tuple(map(int, optimal.split())))
+    return out
+
+
 #: (shortest path, optimal path) per scenario, area ids without the base.
-PATHS: dict[int, tuple[tuple[int, ...], tuple[int, ...]]] = {
-    500: ((14, 3, 2, 10, 13, 8, 7, 15, 5, 9, 4, 12, 1, 11, 6),
-          (6, 11, 1, 12, 4, 2, 3, 14, 10, 15, 13, 7, 5, 9, 8)),
-    600: ((3, 13, 5, 11, 12, 8, 2, 15, 6, 9, 7, 4, 14, 1, 10),
-          (10, 1, 4, 14, 7, 12, 6, 13, 3, 11, 5, 15, 2, 8, 9)),
-    700: ((12, 2, 7, 9, 8, 4, 15, 6, 14, 13, 3, 11, 1, 5, 10),
-          (5, 10, 11, 3, 15, 13, 14, 4, 1, 8, 7, 6, 12, 2, 9)),
-    800: ((4, 7, 11, 10, 1, 15, 12, 8, 2, 6, 14, 3, 9, 13, 5),
-          (5, 13, 7, 4, 8, 6, 11, 14, 10, 3, 2, 12, 1, 15, 9)),
-    900: ((8, 13, 5, 12, 2, 11, 6, 15, 14, 7, 1, 9, 3, 4, 10),
-          (4, 10, 1, 7, 3, 8, 13, 15, 6, 12, 2, 11, 5, 14, 9)),
-    1000: ((12, 11, 8, 7, 10, 5, 1, 3, 15, 6, 14, 2, 9, 13, 4),
-           (4, 12, 11, 10, 8, 1, 15, 3, 13, 5, 7, 2, 6, 14, 9)),
-}  # fmt: skip
+PATHS: dict[int, tuple[tuple[int, ...], tuple[int, ...]]] = _parse_paths(_PATHS_TABLE)

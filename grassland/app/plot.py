@@ -43,7 +43,6 @@ def plot_areas(inst: Instance, ax: Any = None, *, colour_by_degradation: bool = 
     capacity), the others as grey crosses. Returns the axes."""
     ax = _axes(ax)
     trip = [a for a in inst.areas if a.restorable]
-    rest = [a for a in inst.areas if not a.restorable]
     if trip and colour_by_degradation:
         cap = max(a.capacity for a in trip)
         sc = ax.scatter([a.x for a in trip], [a.y for a in trip],
@@ -54,13 +53,7 @@ def plot_areas(inst: Instance, ax: Any = None, *, colour_by_degradation: bool = 
         for a in trip:
             ax.annotate(f"{a.id} (c={a.capacity})", (a.x, a.y), textcoords="offset points",
                         xytext=(5, 5), fontsize=7)  # fmt: skip
-    if rest:
-        ax.scatter([a.x for a in rest], [a.y for a in rest], marker="x", c="grey", zorder=3,
-                   label="not restorable (skipped)")  # fmt: skip
-    ax.scatter([inst.base[0]], [inst.base[1]], marker="s", s=80, c="tab:red", zorder=4,
-               label="base")  # fmt: skip
-    _finish(ax)
-    return ax
+    return _finish(ax, inst, "base")
 
 
 def plot_plan(inst: Instance, tour_ids: Sequence[int], sigma: Sequence[int], ax: Any = None
@@ -85,23 +78,24 @@ def plot_plan(inst: Instance, tour_ids: Sequence[int], sigma: Sequence[int], ax:
                    edgecolors="k", linewidths=0.5, zorder=3)  # fmt: skip
         ax.annotate(f"{i}: {s}/{a.capacity}", (a.x, a.y), textcoords="offset points",
                     xytext=(6, 6), fontsize=7)  # fmt: skip
+    return _finish(ax, inst, "base (start and end)")
+
+
+def _finish(ax: Any, inst: Instance, base_label: str) -> Any:
+    """The skipped areas as grey crosses, the base, the axis labels and legend; returns ``ax``."""
     rest = [a for a in inst.areas if not a.restorable]
     if rest:
         ax.scatter([a.x for a in rest], [a.y for a in rest], marker="x", c="grey", zorder=3,
                    label="not restorable (skipped)")  # fmt: skip
     ax.scatter([inst.base[0]], [inst.base[1]], marker="s", s=80, c="tab:red", zorder=4,
-               label="base (start and end)")  # fmt: skip
-    _finish(ax)
-    return ax
-
-
-def _finish(ax: Any) -> None:
+               label=base_label)  # fmt: skip
     ax.set_xlabel(f"x ({LENGTH_UNIT})")
     ax.set_ylabel(f"y ({LENGTH_UNIT})")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.25)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, loc="best")
+    return ax
 
 
 def figure_png(inst: Instance, plan: tuple[list[int], list[int]] | None, title: str) -> bytes:

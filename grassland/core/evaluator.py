@@ -35,12 +35,8 @@ class Evaluation:
     violations: tuple[str, ...]
 
     def energy_dict(self) -> dict[str, float]:
-        return {
-            "seeding": self.seeding,
-            "photo": self.photo,
-            "flight": self.flight,
-            "total": self.total,
-        }
+        """The energy parts by name, in the order solution files list them."""
+        return {part: getattr(self, part) for part in ("seeding", "photo", "flight", "total")}
 
 
 Plan = Sequence[int] | Sequence[float] | np.ndarray

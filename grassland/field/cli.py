@@ -14,6 +14,7 @@ import re
 import sys
 import tempfile
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -161,9 +162,10 @@ def plan_command(args: argparse.Namespace) -> int:
     plans = build_trip_plans(model, trips)
     owner, makespan = assign_lpt([p.flight_time_s for p in plans], args.uavs, profile.turnaround_s)
     plans = [_with_uav(p, u) for p, u in zip(plans, owner, strict=True)]
-    files = _render(model, plans, args, bound, built, makespan, runtime)
+    outcome = _Outcome(model, plans, args, bound, built, makespan, runtime)
+    files = _render(outcome)
     _write_all(args.out_dir, files)
-    _report(model, plans, args, bound, makespan, runtime, files)
+    _report(outcome, files)
     return 0
 
 
@@ -184,15 +186,21 @@ def _restored(plans: list[TripPlan]) -> dict[int, int]:
     return out
 
 
-def _summary(
-    model: FieldModel,
-    plans: list[TripPlan],
-    args: argparse.Namespace,
-    bound: LowerBound | None,
-    built: int | None,
-    makespan: float,
-    runtime: float,
-) -> dict[str, Any]:
+@dataclass(frozen=True)
+class _Outcome:
+    """One planning run: what the files and the report are made of."""
+
+    model: FieldModel
+    plans: list[TripPlan]
+    args: argparse.Namespace
+    bound: LowerBound | None
+    built: int | None  # trips before the reduction (--until-done), else None
+    makespan: float
+    runtime: float
+
+
+def _summary(o: _Outcome) -> dict[str, Any]:
+    model, plans, args, bound = o.model, o.plans, o.args, o.bound
     restored = _restored(plans)
     skipped = dict(model.skipped)
     p = model.profile
@@ -257,28 +265,21 @@ def _summary(
         "lower_bound": None
         if bound is None
         else {"trips": bound.trips, "by_energy": bound.by_energy, "by_seed": bound.by_seed},
-        "trips_before_reduction": built,
+        "trips_before_reduction": o.built,
         "uavs": args.uavs,
         "turnaround_s": p.turnaround_s,
-        "makespan_s": makespan,
-        "runtime_s": runtime,
+        "makespan_s": o.makespan,
+        "runtime_s": o.runtime,
     }
 
 
-def _render(
-    model: FieldModel,
-    plans: list[TripPlan],
-    args: argparse.Namespace,
-    bound: LowerBound | None,
-    built: int | None,
-    makespan: float,
-    runtime: float,
-) -> dict[str, bytes]:
+def _render(o: _Outcome) -> dict[str, bytes]:
     from grassland.core.instance import dumps_instance
     from grassland.core.solution import build_solution, dumps_solution
 
+    model, plans, args = o.model, o.plans, o.args
     files: dict[str, bytes] = {}
-    summary = _summary(model, plans, args, bound, built, makespan, runtime)
+    summary = _summary(o)
     files["plan.json"] = dumps(summary).encode()
     files["route.geojson"] = dumps(route_geojson(model, plans, _restored(plans))).encode()
     files["profile.json"] = dumps(model.profile.to_dict()).encode()
@@ -344,15 +345,8 @@ class _Units:
         return f"{seconds / 60:.1f} min" if self.si else f"{seconds:.4g} time units"
 
 
-def _report(
-    model: FieldModel,
-    plans: list[TripPlan],
-    args: argparse.Namespace,
-    bound: LowerBound | None,
-    makespan: float,
-    runtime: float,
-    files: Mapping[str, bytes],
-) -> None:
+def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
+    model, plans, args, bound = o.model, o.plans, o.args, o.bound
     p = model.profile
     u = _Units(p.units == "SI")
     site = model.site
@@ -388,7 +382,7 @@ def _report(
         print("           one trip cannot restore everything: --until-done plans the rest")
     if args.uavs > 1 or args.until_done:
         print(
-            f"uavs       {args.uavs}: makespan {u.time(makespan)} "
+            f"uavs       {args.uavs}: makespan {u.time(o.makespan)} "
             f"(turnaround {p.turnaround_s:g} s between trips)"
         )
     extra = max(pl.path_m - model_path_m(pl, model) for pl in plans)
@@ -408,5 +402,5 @@ def _report(
         print(line)
         if reserve > 0 and worst > reserve:  # the plan stands, but the operator must know
             print(f"grassland field: warning: {line[11:]}", file=sys.stderr)
-    print(f"runtime    {runtime:.2f} s")
+    print(f"runtime    {o.runtime:.2f} s")
     print(f"wrote      {len(files)} files to {args.out_dir}")

@@ -16,7 +16,6 @@ and north of the base.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -347,16 +346,11 @@ def _check_overlaps(polys: Sequence[tuple[int, BaseGeometry]]) -> None:
 
 def read_site(path: str | Path, base: tuple[float, float], circle_radius_m: float) -> Site:
     """Read, validate and project a GeoJSON file of degraded areas."""
-    from grassland.core.io import read_text
+    from grassland.core.io import loads_strict, read_text
 
     p = Path(path)
     text = read_text(p)
-    try:
-        data = json.loads(text, parse_constant=_reject_constant)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{p}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    except ValueError as exc:
-        raise InputError(f"{p}: {exc}") from None
+    data = loads_strict(text, str(p))
     raw = parse_areas(data, str(p))
     try:
         return project_site(raw, base, circle_radius_m, name=p.stem)
@@ -364,5 +358,3 @@ def read_site(path: str | Path, base: tuple[float, float], circle_radius_m: floa
         raise InputError(f"{p}: {exc}") from None
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a valid number")

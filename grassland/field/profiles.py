@@ -19,7 +19,6 @@ named profile and overrides the fields given.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields, replace
@@ -368,17 +367,10 @@ def load_profile(spec: str | Path | None) -> UAVProfile:
         raise InputError(
             f"--uav: unknown profile {text!r}; choose from {', '.join(PROFILES)} or a .json file"
         )
-    from grassland.core.io import read_text
+    from grassland.core.io import loads_strict, read_text
 
     raw = read_text(path)
-    try:
-        data = json.loads(raw, parse_constant=_reject_constant)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
-    except ValueError as exc:
-        raise InputError(f"{path}: {exc}") from None
+    data = loads_strict(raw, str(path))
     return profile_from_dict(data, str(path))
 
 
-def _reject_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a valid number")

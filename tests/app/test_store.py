@@ -119,6 +119,14 @@ def _store_with_rows(tmp_path: Path, n: int = 3) -> Path:
     return path
 
 
+def _execute(path: Path, statement: str) -> None:
+    """One committed SQL statement on the store file, behind the store's back."""
+    con = sqlite3.connect(path)
+    con.execute(statement)
+    con.commit()
+    con.close()
+
+
 def _refused(path: Path, match: str) -> str:
     before = _digest(path)
     siblings = sorted(p.name for p in path.parent.iterdir())
@@ -133,29 +141,20 @@ def _refused(path: Path, match: str) -> str:
 
 def test_an_altered_row_is_reported_not_dropped(tmp_path):
     path = _store_with_rows(tmp_path)
-    con = sqlite3.connect(path)
-    con.execute("UPDATE runs SET algorithm = 'chapbilm' WHERE seed = 1")  # as in the issue
-    con.commit()
-    con.close()
+    _execute(path, "UPDATE runs SET algorithm = 'chapbilm' WHERE seed = 1")  # as in the issue
     msg = _refused(path, "checksum")
     assert "chapbilm" in msg and "seed 1" in msg
 
 
 def test_two_altered_rows_are_counted(tmp_path):
     path = _store_with_rows(tmp_path)
-    con = sqlite3.connect(path)
-    con.execute("UPDATE runs SET restored = restored + 1")
-    con.commit()
-    con.close()
+    _execute(path, "UPDATE runs SET restored = restored + 1")
     assert "and 2 more row(s)" in _refused(path, "checksum")
 
 
 def test_a_deleted_row_is_reported(tmp_path):
     path = _store_with_rows(tmp_path)
-    con = sqlite3.connect(path)
-    con.execute("DELETE FROM runs WHERE seed = 0")
-    con.commit()
-    con.close()
+    _execute(path, "DELETE FROM runs WHERE seed = 0")
     _refused(path, "holds 2 rows but recorded 3")
 
 
@@ -174,10 +173,7 @@ def test_a_damaged_file_is_one_line(tmp_path, where):
 
 def test_not_a_run_store_and_a_folder(tmp_path):
     other = tmp_path / "other.sqlite"
-    con = sqlite3.connect(other)
-    con.execute("CREATE TABLE people (name TEXT)")
-    con.commit()
-    con.close()
+    _execute(other, "CREATE TABLE people (name TEXT)")
     _refused(other, "not a grassland run store")
     text = tmp_path / "notes.txt"
     text.write_text("hello, this is not a database at all, just some text\n" * 20)
@@ -188,19 +184,13 @@ def test_not_a_run_store_and_a_folder(tmp_path):
 
 def test_a_newer_schema_is_refused(tmp_path):
     path = _store_with_rows(tmp_path)
-    con = sqlite3.connect(path)
-    con.execute("UPDATE meta SET value = '99' WHERE key = 'schema_version'")
-    con.commit()
-    con.close()
+    _execute(path, "UPDATE meta SET value = '99' WHERE key = 'schema_version'")
     _refused(path, "schema version 99")
 
 
 def test_compare_on_a_damaged_store_exits_2_with_one_line(tmp_path, capsys):
     path = _store_with_rows(tmp_path)
-    con = sqlite3.connect(path)
-    con.execute("UPDATE runs SET instance = 'x' WHERE seed = 2")
-    con.commit()
-    con.close()
+    _execute(path, "UPDATE runs SET instance = 'x' WHERE seed = 2")
     before = _digest(path)
     code = main(["compare", "--set", "small", "--n", "5", "--runs", "1", "--algorithms",
                  "greedy", "--jobs", "1", "--no-progress", "--db", str(path),

@@ -1,8 +1,9 @@
 """Shortest tours of the noncooperative baselines against the proven shortest tour.
 
-The reference is Held-Karp (checked here against brute force). OR-Tools works on distances scaled
-to integers (``round(d * scale)``), so even its scaled optimum may be longer than the float
-optimum by the rounding of the ``n + 1`` legs: the stated tolerance is ``(n + 1) / scale`` units.
+The proven shortest tour is Held-Karp's (checked here against brute force). OR-Tools works on
+distances scaled to integers (``round(d * scale)``), so even its scaled optimum may be longer than
+the float optimum by the rounding of the ``n + 1`` legs: the stated tolerance is
+``(n + 1) / scale`` units.
 HA is a heuristic: the test states how often it finds the optimum on the shipped small set and
 bounds how far it may miss.
 """

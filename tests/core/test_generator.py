@@ -25,14 +25,12 @@ def test_generator_follows_the_spec_draw_order() -> None:
 
 
 def test_scenario_table() -> None:
-    assert SCENARIOS == {
-        500: (10, 1.36e7),
-        600: (15, 1.815e7),
-        700: (20, 2.27e7),
-        800: (25, 2.725e7),
-        900: (30, 3.18e7),
-        1000: (35, 3.635e7),
-    }
+    # section 5.1.1: six sides 500..1000 m; per 100 m of side, 5 more circles per area and
+    # 4.55e6 more battery (exact in floating point: whole numbers below 2**53)
+    assert sorted(SCENARIOS) == [500, 600, 700, 800, 900, 1000]
+    for i, side in enumerate(sorted(SCENARIOS)):
+        assert SCENARIOS[side] == (10 + 5 * i, 1.36e7 + 4.55e6 * i)
+    assert SCENARIOS[1000] == (35, 3.635e7)
 
 
 @pytest.mark.parametrize("set_name", ["paper", "small", "large"])
