@@ -68,3 +68,25 @@ def test_relaxation_builder_does_not_solve() -> None:
     problem, sigma = build_relaxation(inst, np.arange(inst.n))
     assert problem.status is None and sigma.shape == (inst.n,)
     assert problem.is_dcp()
+
+
+def test_tour_data_is_the_tour_in_position_order() -> None:
+    """The one builder of the kernels' tour record cuts exactly the tour's values out of the
+    instance (the same numbers the evaluator uses), so a kernel sees what the evaluator scores."""
+    from grassland.core.allocation import plan_energy, tour_data_of
+    from grassland.core.evaluator import tour_legs
+
+    inst = read_instance(INSTANCES / "paper-s800-n15-i3.json")
+    tour = np.random.default_rng(5).permutation(inst.n)
+    td = tour_data_of(inst, tour)
+    assert td.q.tolist() == inst.q[tour].tolist()
+    assert td.u.tolist() == inst.unit_energy[tour].tolist()
+    assert td.cap.tolist() == inst.cap[tour].tolist() and td.cap.dtype == np.int64
+    assert td.d.tolist() == tour_legs(inst, tour).tolist()
+    assert (td.mass, td.k, td.limit, td.seed_cap) == (
+        inst.mass, inst.k, inst.energy_limit, inst.seed_limit
+    )
+    sigma = np.ones(inst.n, dtype=np.int64)
+    energy, load = plan_energy(sigma, td)
+    assert energy == pytest.approx(evaluate(inst, tour, sigma).total, rel=1e-12)
+    assert load == pytest.approx(float(inst.q.sum()), rel=1e-12)
