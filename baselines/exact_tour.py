@@ -13,7 +13,7 @@ import numpy as np
 
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance
-from grassland.core.tours import tour_length
+from grassland.core.tours import shortest_tour, tour_length
 
 #: Held-Karp keeps ``2**n * n`` labels; 16 areas is ~1 M labels (8 MB), still well under a second.
 HELD_KARP_MAX_N = 16
@@ -24,9 +24,9 @@ BRUTE_FORCE_MAX_N = 9
 def held_karp_tour(inst: Instance) -> np.ndarray:
     """The shortest closed tour from the base through every restorable area (Held-Karp DP).
 
-    ``cost[mask, j]`` is the shortest path from the base through the areas of ``mask`` ending at
-    area ``j``; masks are processed by popcount, each step vectorised over all masks of that size.
-    Ties are broken towards the lowest area index, so the result is deterministic.
+    The dynamic programme is the project's one copy, :func:`grassland.core.tours.shortest_tour`
+    (shared with the labelling search's completion bound). Ties are broken towards the lowest
+    area index, so the result is deterministic.
 
     Returns
     -------
@@ -36,37 +36,7 @@ def held_karp_tour(inst: Instance) -> np.ndarray:
     n = inst.n
     if n > HELD_KARP_MAX_N:
         raise InputError(f"Held-Karp is limited to {HELD_KARP_MAX_N} areas, instance has {n}")
-    if n == 1:
-        return np.zeros(1, dtype=np.int64)
-    d = inst.dist[1:, 1:]
-    full = (1 << n) - 1
-    cost = np.full((1 << n, n), np.inf)
-    parent = np.full((1 << n, n), -1, dtype=np.int8)
-    for j in range(n):
-        cost[1 << j, j] = inst.dist[0, j + 1]
-    masks = np.arange(1 << n, dtype=np.int64)
-    popcount = np.zeros(1 << n, dtype=np.int64)
-    for j in range(n):
-        popcount += (masks >> j) & 1
-    for size in range(2, n + 1):
-        of_size = masks[popcount == size]
-        for j in range(n):
-            sel = of_size[(of_size >> j) & 1 == 1]
-            prev = sel ^ (1 << j)
-            cand = cost[prev, :] + d[:, j][None, :]  # inf where i is not in prev (or i == j)
-            best = np.argmin(cand, axis=1)
-            cost[sel, j] = cand[np.arange(sel.size), best]
-            parent[sel, j] = best
-    closing = cost[full, :] + inst.dist[1:, 0]
-    last = int(np.argmin(closing))
-    tour = [last]
-    mask = full
-    while len(tour) < n:
-        prev = int(parent[mask, last])
-        mask ^= 1 << last
-        last = prev
-        tour.append(last)
-    return np.array(tour[::-1], dtype=np.int64)
+    return shortest_tour(inst)
 
 
 def brute_force_tour(inst: Instance) -> np.ndarray:

@@ -55,13 +55,17 @@ from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
 from grassland.core.result import ExactStats, Result
-from grassland.core.tours import nearest_neighbour_tour
+from grassland.core.tours import held_karp_table, nearest_neighbour_tour
 
 from . import labelling_kernels as kern
 
 BOUND_NAME = "hk-radial-extras"
-#: Held-Karp needs ``2^n n`` doubles: 21 areas already take 350 MB.
-MAX_AREAS = 21
+#: The compact Held-Karp table holds ``2^(n-1) n`` entries: float64 up to ``TABLE_MAX_AREAS``
+#: areas (176 MB at 21), float32 above (1.7 GB at 25, 3.5 GB at 26); the memory guard of
+#: :func:`solve_labelling` refuses what would not fit.
+MAX_AREAS = 26
+#: Up to this many areas the load-path table (and its ``2^n n`` float64 scratch) is built.
+TABLE_MAX_AREAS = 21
 #: Relative slack on the battery when *pruning* (never when accepting a plan): the bound and the
 #: evaluator add the same terms in different orders.
 PRUNE_RTOL = 1e-12
@@ -100,6 +104,24 @@ class _Data:
     seed_cap: float
 
 
+def _table_rows(n: int) -> int:
+    """Rows of the load-path table: each costs ``O(2^n n^2)`` time and ``2^n`` doubles."""
+    return 24 if n <= 16 else 8 if n <= TABLE_MAX_AREAS else 0
+
+
+def table_bytes(n: int) -> int:
+    """Memory of the bound's tables and the search's per-mask arrays for ``n`` areas.
+
+    The compact Held-Karp table, the load-path table and its scratch (both only up to
+    ``TABLE_MAX_AREAS``), and the search's mask position (int64) and "seen" (bool) arrays.
+    """
+    full = 1 << n
+    hk = (full // 2) * n * (8 if n <= TABLE_MAX_AREAS else 4)
+    rows = _table_rows(n)
+    tab = rows * full * 8 + (full * n * 8 if rows else 0)
+    return hk + tab + full * 9
+
+
 def _data(inst: Instance, threads: int = 1) -> _Data:
     n = inst.n
     dist = np.ascontiguousarray(inst.dist, dtype=float)
@@ -108,9 +130,13 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
     top = float((q * cap).sum())  # no suffix carries more, nor more than the battery can sow
     if inst.seeding.eta > 0:
         top = min(top, inst.energy_limit / inst.seeding.eta)
-    breakpoints = 24 if n <= 16 else 8  # each row costs O(2^n n^2)
-    tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
-    tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)
+    breakpoints = _table_rows(n)
+    if breakpoints:
+        tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
+        tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)
+    else:  # above TABLE_MAX_AREAS the table's 2^n n scratch would not fit: go without
+        tab_loads = np.zeros(0)
+        tab = np.zeros((0, 1))
     return _Data(
         n=n,
         q=np.ascontiguousarray(inst.q, dtype=float),
@@ -118,7 +144,7 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
         cap=np.ascontiguousarray(inst.cap, dtype=np.int64),
         dist=dist,
         order_d0=np.argsort(dist[0, 1:], kind="stable").astype(np.int64),
-        hk=kern.held_karp(dist, n),
+        hk=held_karp_table(dist, n, np.float64 if n <= TABLE_MAX_AREAS else np.float32),
         tab=tab,
         tab_loads=tab_loads,
         mass=float(inst.mass),
@@ -177,14 +203,23 @@ def _search(
     memory_limit: float,
     pool: ThreadPoolExecutor | None,
 ) -> _Search:
-    """Prove that no plan restores ``target`` units, or return one that does."""
+    """Prove that no plan restores ``target`` units, or return one that does.
+
+    Memory: every stored label keeps its parent (int64), its ``sigma`` (int16) and its first area
+    (int8) until the end, for the plan's reconstruction; ``U, L, E`` (20 bytes) and the bucket
+    offsets live for two stages only. The estimate (tables included) is checked after every chunk
+    of a stage, so a stage that would overflow stops the search early (status ``memory_limit``).
+    """
     n = data.n
     stride = n + 1
     pos = np.full(1 << n, -1, dtype=np.int64)
     pos[0] = 0
     stages = [_stage0(n)]
+    stages[0]["first"] = np.full(1, n, dtype=np.int8)
     out = _Search("proved")
-    kept_bytes = 0
+    fixed = data.hk.nbytes + data.tab.nbytes + pos.nbytes + (1 << n)  # + next_masks' "seen"
+    kept_bytes = 0  # parent, sigma and first area of every stored label: 11 bytes each
+    prev_bytes = 0  # U, L, E, offsets and masks of the previous stage
     for _m in range(1, n + 1):
         prev = stages[-1]
         # bucket offsets are per (mask, f); a mask is alive if any of its buckets has labels
@@ -196,21 +231,40 @@ def _search(
         pieces = max(1, min(masks.size, max(4 * threads, masks.size // 4000)))
         chunks = np.array_split(masks, pieces)
         parts: list[Any] = []
+        part_bytes = 0
+
+        def over(part: Any) -> bool:
+            nonlocal part_bytes
+            part_bytes += sum(int(a.nbytes) for a in part[:6])
+            live = fixed + kept_bytes + prev_bytes + part_bytes
+            out.peak_bytes = max(out.peak_bytes, live)
+            return live > memory_limit
+
+        stop = None
         if pool is None:
             for chunk in chunks:
                 parts.append(_expand(data, chunk, prev, pos, target))
-                if time.perf_counter() > deadline:
-                    out.status = "time_limit"
-                    return out
+                if over(parts[-1]):
+                    stop = "memory_limit"
+                elif time.perf_counter() > deadline:
+                    stop = "time_limit"
+                if stop:
+                    break
         else:
             futures = [pool.submit(_expand, data, chunk, prev, pos, target) for chunk in chunks]
             for fut in futures:
                 parts.append(fut.result())
-                if time.perf_counter() > deadline:
+                if over(parts[-1]):
+                    stop = "memory_limit"
+                elif time.perf_counter() > deadline:
+                    stop = "time_limit"
+                if stop:
                     for f in futures:
                         f.cancel()
-                    out.status = "time_limit"
-                    return out
+                    break
+        if stop:
+            out.status = stop
+            return out
         offs, total = [], 0
         for part in parts:
             offs.append(part[0][:-1] + total)
@@ -225,18 +279,21 @@ def _search(
             "parent": np.concatenate([p[4] for p in parts]),
             "sig": np.concatenate([p[5] for p in parts]),
         }
+        counts = np.diff(off)
+        stage["first"] = (np.repeat(np.arange(counts.size) % stride, counts)).astype(np.int8)
         out.created += sum(int(p[6]) for p in parts)
+        del parts
         out.kept += total
         out.stage_labels.append(total)
-        # the resources of older stages are no longer needed; parents and sigmas are
-        for key in ("U", "L", "E"):
-            prev[key] = None
+        # older stages keep only what the reconstruction needs: parents, sigmas, first areas
         pos[prev["masks"]] = -1
         pos[masks] = np.arange(masks.size)
+        for key in ("U", "L", "E", "off", "masks"):
+            prev[key] = None
         stages.append(stage)
-        kept_bytes += total * 10
-        live = kept_bytes + total * 20 + sum(p[1].nbytes for p in parts)
-        out.peak_bytes = max(out.peak_bytes, live + data.hk.nbytes + pos.nbytes)
+        kept_bytes += total * 11
+        prev_bytes = total * 20 + off.nbytes + masks.nbytes
+        out.peak_bytes = max(out.peak_bytes, fixed + kept_bytes + prev_bytes)
         if out.peak_bytes > memory_limit:
             out.status = "memory_limit"
             return out
@@ -250,8 +307,7 @@ def _search(
     tour, sigma = [], []
     for m in range(n, 0, -1):
         st = stages[m]
-        b = int(np.searchsorted(st["off"], idx, side="right")) - 1
-        tour.append(b % stride)
+        tour.append(int(st["first"][idx]))
         sigma.append(int(st["sig"][idx]))
         idx = int(st["parent"][idx])
     out.status = "found"
@@ -281,6 +337,27 @@ def root_upper_bound(inst: Instance, data: _Data | None = None) -> int:
     return lo
 
 
+def stopped_upper_bound(inst: Instance, data: _Data | None = None) -> tuple[int, str]:
+    """The bound reported when a search stops unproved, and where it comes from.
+
+    The tighter of the root bound (:func:`root_upper_bound`, when the tables were built) and the
+    every-tour convex relaxation of :func:`grassland.formulations.relaxation.global_upper_bound`.
+    """
+    from grassland.formulations.relaxation import global_upper_bound
+
+    relax = global_upper_bound(inst)
+    options: list[tuple[int, str]] = []
+    if relax.bound is not None:
+        options.append((relax.bound, "relaxation"))
+    elif relax.status == "infeasible":
+        options.append((inst.n - 1, "relaxation"))  # even one unit everywhere cannot fit
+    if data is not None:
+        options.append((root_upper_bound(inst, data), "root"))
+    if not options:
+        return int(inst.cap.sum()), "capacities"
+    return min(options)
+
+
 def _internal_incumbent(inst: Instance) -> tuple[np.ndarray, np.ndarray] | None:
     """Best exact allocation over the nearest-neighbour tour and its reverse."""
     best: tuple[np.ndarray, np.ndarray] | None = None
@@ -304,7 +381,7 @@ def solve_labelling(
     time_limit: float | None = None,
     threads: int = 1,
     *,
-    memory_limit_gb: float = 16.0,
+    memory_limit_gb: float = 6.0,
 ) -> Result:
     """Proven optimum of ``inst`` by backward labelling with target ``T = incumbent + 1``.
 
@@ -320,7 +397,9 @@ def solve_labelling(
     threads
         Python threads expanding a stage (the kernels release the GIL).
     memory_limit_gb
-        Stop with ``memory_limit`` when the stored labels would need more.
+        Stop with ``memory_limit`` when the tables and stored labels would need more (checked
+        before the tables are built and after every chunk of a stage). The default, 6 GB of
+        estimated data, keeps the whole process under 8 GB.
 
     Returns
     -------
@@ -358,16 +437,23 @@ def solve_labelling(
             best, best_units = (tour, sigma), units
     stats["incumbent_restored"] = best_units if best is not None else None
     stats["incumbent_rejected"] = rejected
-    data = _data(inst, threads)
+    limit_bytes = memory_limit_gb * 2**30
+    data: _Data | None = None
     target = max(best_units + 1, n)
     created = kept = rounds = 0
-    peak = 0
+    peak = table_bytes(n)
     status = "optimal"
-    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    if peak > limit_bytes:
+        status = "memory_limit"  # the tables alone would not fit: fail cleanly, with the bound
+    else:
+        data = _data(inst, threads)
+        if time.perf_counter() > deadline:
+            status = "time_limit"
+    pool = ThreadPoolExecutor(threads) if threads > 1 and data is not None else None
     try:
-        while True:
+        while data is not None and status == "optimal":
             rounds += 1
-            res = _search(data, target, deadline, threads, memory_limit_gb * 2**30, pool)
+            res = _search(data, target, deadline, threads, limit_bytes, pool)
             created += res.created
             kept += res.kept
             peak = max(peak, res.peak_bytes)
@@ -400,9 +486,10 @@ def solve_labelling(
             pool.shutdown(wait=True, cancel_futures=True)
     if status in ("optimal", "infeasible"):
         upper = target - 1 if best is not None else None
+        stats["upper_bound_source"] = "proof"
     else:
         stats["target_proved_infeasible"] = None
-        upper = root_upper_bound(inst, data)
+        upper, stats["upper_bound_source"] = stopped_upper_bound(inst, data)
     lower = best_units if best is not None else None
     stats.update(
         labels=created,

@@ -7,7 +7,11 @@ areas, grouped in buckets ``(mask, f)``: ``mask`` the set of areas placed at the
 of stage 0). A label is ``(U, L, E)``: units sown in the suffix, seed load carried into ``f`` and
 energy of the suffix (its seeding, photography and the legs out of ``f`` up to the base).
 
-The kernels release the GIL so that a stage's expansion runs on several Python threads.
+The kernels release the GIL so that a stage's expansion runs on several Python threads. The
+Held-Karp table ``hk`` is the compact one of :func:`grassland.core.tours.held_karp_table`
+(float64 up to 21 areas, float32 rounded down above); the load-path table ``tab`` may have no
+rows (above 21 areas, where its ``2^n n`` scratch would not fit), and then the path part of the
+bound prices every leg at the label's own load.
 """
 
 from __future__ import annotations
@@ -15,32 +19,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-
-@numba.njit(cache=True)
-def held_karp(dist: np.ndarray, n: int) -> np.ndarray:
-    """Shortest paths from the base: ``hk[mask, j]`` visits exactly ``mask`` and ends at ``j``.
-
-    ``inf`` where ``j`` is not in ``mask``. Built once; ``O(2^n n^2)``.
-    """
-    full = 1 << n
-    hk = np.full((full, n), np.inf)
-    for j in range(n):
-        hk[1 << j, j] = dist[0, j + 1]
-    for mask in range(1, full):
-        for j in range(n):
-            if not (mask >> j) & 1:
-                continue
-            dj = hk[mask, j]
-            if dj == np.inf:
-                continue
-            for h in range(n):
-                if (mask >> h) & 1:
-                    continue
-                nm = mask | (1 << h)
-                v = dj + dist[j + 1, h + 1]
-                if v < hk[nm, h]:
-                    hk[nm, h] = v
-    return hk
+from grassland.core.tours import hk_index, prefix_popcount
 
 
 @numba.njit(cache=True, nogil=True)
@@ -331,11 +310,16 @@ def expand(
         plen = 0.0
         if r > 0:
             plen = np.inf
-            for i in range(n):
-                if (rest >> i) & 1 and hk[rest, i] < plen:
-                    plen = hk[rest, i]
+            slot = prefix_popcount(rest)
+            for t in range(r):
+                if hk[slot + t] < plen:
+                    plen = hk[slot + t]
         nb = tab_loads.shape[0]
-        l_top = tab_loads[nb - 1]
+        l_top = tab_loads[nb - 1] if nb > 0 else 0.0
+        q_min = np.inf  # lightest remaining unit: what a seed capacity leaves room for
+        for t in range(r):
+            if r_qq[t] < q_min:
+                q_min = r_qq[t]
         u_cap = target - r  # a suffix never needs more units than the target leaves it
         # a cheap floor of the extras part for the whole mask: every suffix of ``mask`` carries
         # at least q(mask), so prices at that load are below the prices of any label here
@@ -370,7 +354,7 @@ def expand(
             if p < 0:
                 continue
             if r > 0:
-                tail = hk[rest | (1 << g), g] - last
+                tail = hk[hk_index(rest | (1 << g), g)] - last
                 if tail < 0.0:
                     tail = 0.0
             else:
@@ -411,14 +395,17 @@ def expand(
                         else:
                             # the load-path table at the largest tabulated load <= l2, raised
                             # linearly (convexity) to l2 over the shortest path through R
-                            bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
-                            while bi + 1 < nb and tab_loads[bi + 1] <= l2:
-                                bi += 1
-                            while bi > 0 and tab_loads[bi] > l2:
-                                bi -= 1
-                            lo_b = tab_loads[bi]
-                            path = tab[bi, rest] + 1.5 * np.sqrt(mass + lo_b) * (l2 - lo_b) * plen
-                            path += last_leg * _pow15(mass + l2)
+                            if nb > 0:
+                                bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
+                                while bi + 1 < nb and tab_loads[bi + 1] <= l2:
+                                    bi += 1
+                                while bi > 0 and tab_loads[bi] > l2:
+                                    bi -= 1
+                                lo_b = tab_loads[bi]
+                                path = tab[bi, rest] + 1.5 * np.sqrt(mass + lo_b) * (l2 - lo_b) * plen
+                                path += last_leg * _pow15(mass + l2)
+                            else:  # no table: every leg before g carries at least l2
+                                path = (plen + last_leg) * _pow15(mass + l2)
                             lb = e2 + u_rest + k * path
                             if lb > prune_limit:
                                 break  # grows with s: no larger s can fit either
@@ -434,6 +421,8 @@ def expand(
                                 continue
                             if need > 0 and lb + ext_floor[need] > prune_limit:
                                 continue
+                            if need > 0 and l2 + q_rest + need * q_min > seed_cap:
+                                continue  # the extras cannot all be lighter than q_min
                             if need > 0:
                                 # one more unit at the j-th nearest area is carried through
                                 # segments 0..j, each already carrying its load bound: by

@@ -8,12 +8,18 @@ import numpy as np
 import pytest
 from grassland.formulations import labelling_kernels as kern
 from grassland.formulations.enumeration import brute_force
-from grassland.formulations.labelling import BOUND_NAME, root_upper_bound, solve_labelling
+from grassland.formulations.labelling import (
+    BOUND_NAME,
+    MAX_AREAS,
+    root_upper_bound,
+    solve_labelling,
+)
 
 from grassland.core.allocation import exact_allocation
 from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.generator import generate
 from grassland.core.instance import Area, Instance, read_instance
+from grassland.core.tours import held_karp_table, hk_index
 from tests.conftest import INSTANCES, hand_instance
 
 
@@ -186,20 +192,27 @@ def test_bad_arguments_are_input_errors() -> None:
     with pytest.raises(InputError):
         solve_labelling(inst, None, time_limit=-1.0)
     with pytest.raises(InputError):
-        solve_labelling(generate(500, 22, 1), None)
+        solve_labelling(generate(500, MAX_AREAS + 1, 1), None)
 
 
-def test_held_karp_matches_enumeration() -> None:
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_held_karp_matches_enumeration(dtype: type) -> None:
     inst = generate(700, 6, 2)
-    hk = kern.held_karp(np.ascontiguousarray(inst.dist), inst.n)
-    full = (1 << inst.n) - 1
-    for end in range(inst.n):
-        best = min(
-            sum(inst.dist[a, b] for a, b in zip((0,) + p, p + (end + 1,), strict=True))
-            for perm in itertools.permutations([i for i in range(inst.n) if i != end])
-            for p in [tuple(i + 1 for i in perm)]
-        )
-        assert hk[full, end] == pytest.approx(best, rel=1e-12)
+    hk = held_karp_table(np.ascontiguousarray(inst.dist), inst.n, dtype)
+    assert hk.size == 2 ** (inst.n - 1) * inst.n  # compact: only (mask, j) with j in mask
+    for mask in range(1, 1 << inst.n):
+        members = [i for i in range(inst.n) if (mask >> i) & 1]
+        for end in members:
+            best = min(
+                sum(inst.dist[a, b] for a, b in zip((0,) + p, p + (end + 1,), strict=True))
+                for perm in itertools.permutations([i for i in members if i != end])
+                for p in [tuple(i + 1 for i in perm)]
+            )
+            value = float(hk[hk_index(mask, end)])
+            if dtype is np.float64:
+                assert value == pytest.approx(best, rel=1e-12)
+            else:  # float32 entries are rounded down: still lower bounds, and close
+                assert best * (1 - 1e-5) <= value <= best
 
 
 def test_load_path_table_is_a_lower_bound_on_every_path() -> None:
