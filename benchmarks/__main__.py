@@ -1,7 +1,7 @@
 """``make bench``: speed and quality measurements, written to ``results/bench/``.
 
 Runs the core evaluator benchmark, then every ``benchmarks.<part>.run(out_dir, quick)``
-(heuristics, baselines, exact, labelling, time_limits). Timings are wall-clock on a shared
+(heuristics, baselines, exact, labelling, time_limits, scale). Timings are wall-clock on a shared
 machine: compare ratios measured in one run, not absolute numbers across runs.
 
 Usage: ``python -m benchmarks [--out-dir results/bench] [--quick] [--only PART,...]``
@@ -22,7 +22,7 @@ import pandas as pd
 from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.generator import generate
 
-PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits")
+PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits", "scale")
 
 
 def bench_evaluator(out_dir: Path, quick: bool = False) -> pd.DataFrame:

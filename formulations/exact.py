@@ -31,7 +31,7 @@ Plan = tuple[np.ndarray, np.ndarray]
 
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
     """Validated options with their defaults; an unknown or bad one is an :class:`InputError`."""
-    allowed = {"threads", "method", "tangents", "oa_scope", "max_passes"}
+    allowed = {"threads", "method", "tangents", "oa_scope", "max_passes", "memory_limit_gb"}
     unknown = sorted(set(params) - allowed)
     if unknown:
         raise InputError(
@@ -39,7 +39,10 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
             f"allowed: {', '.join(sorted(allowed))}"
         )
     out = {"threads": 1, "method": "auto", "tangents": 16,
-           "oa_scope": "load", "max_passes": 1000, **params}
+           "oa_scope": "load", "max_passes": 1000, "memory_limit_gb": 6.0, **params}
+    mem = out["memory_limit_gb"]
+    if isinstance(mem, bool) or not isinstance(mem, int | float) or not mem > 0:
+        raise InputError(f"algorithm 'exact': memory_limit_gb must be a number > 0, got {mem!r}")
     for key in ("threads", "tangents", "max_passes"):
         value = out[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -79,7 +82,9 @@ def solve(
     (``auto``: coop-dp and the cheap search; ``cheap``; ``none``: read by the top layer, which
     hands the plan in as ``incumbent_plan`` with its ``incumbent_source`` and the seconds it took,
     ``incumbent_s``; ``time_limit`` is what is left of the run's limit), ``tangents``
-    (per arc, default 16), ``oa_scope`` (``load`` default, ``tour``), ``max_passes`` (default 1000).
+    (per arc, default 16), ``oa_scope`` (``load`` default, ``tour``), ``max_passes`` (default 1000),
+    ``memory_limit_gb`` (labelling: estimated tables and labels, default 6; beyond it the search
+    stops with status ``memory_limit``, its best plan and the bound).
 
     Returns
     -------
@@ -108,7 +113,9 @@ def solve(
     if method == "labelling":
         from grassland.formulations.labelling import solve_labelling
 
-        result = solve_labelling(inst, incumbent, left, opts["threads"])
+        result = solve_labelling(
+            inst, incumbent, left, opts["threads"], memory_limit_gb=float(opts["memory_limit_gb"])
+        )
         # the labelling's own incumbent_restored (best of the plan handed in and its start) wins
         result.stats = {**base_stats, **result.stats}
         result.runtime_s = time.perf_counter() - start
@@ -134,8 +141,14 @@ def solve(
             stats={**base_stats, "error": str(exc)},
             exact=ExactStats("error", method="milp"),
         )
+    upper, source = out.exact.upper_bound, "proof"
+    if out.exact.status not in ("optimal", "infeasible"):
+        # stopped unproved: the MILP's dual bound is weak beyond N = 10; the every-tour convex
+        # relaxation is valid at any N, so report the tighter of the two
+        upper, source = _tighter_bound(inst, out.exact.upper_bound, "milp")
     stats = {
         **base_stats,
+        "upper_bound_source": source,
         "passes": out.passes,
         "tangents": opts["tangents"],
         "tangents_added": out.tangents_added,
@@ -149,5 +162,15 @@ def solve(
         sigma=out.sigma,
         runtime_s=time.perf_counter() - start,
         stats=stats,
-        exact=out.exact,
+        exact=ExactStats(out.exact.status, upper, out.exact.lower_bound, "milp"),
     )
+
+
+def _tighter_bound(inst: Instance, upper: int | None, source: str) -> tuple[int | None, str]:
+    """The tighter of ``upper`` (from ``source``) and the every-tour relaxation bound."""
+    from grassland.formulations.relaxation import global_upper_bound
+
+    relax = global_upper_bound(inst).bound
+    if relax is not None and (upper is None or relax < upper):
+        return relax, "relaxation"
+    return upper, source

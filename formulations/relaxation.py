@@ -171,23 +171,64 @@ class GlobalBound:
     tour_lower_bound: float
 
 
+def arrival_lower_bounds(inst: Instance) -> np.ndarray:
+    """``P[j]``: no tour reaches its ``(j+1)``-th area before flying ``P[j]``.
+
+    The first area is at least the nearest area's ``d(0, i)`` away; every later area is entered
+    from another area, over at least its nearest-neighbour distance among the areas, and ``j``
+    distinct areas' nearest-neighbour distances sum to at least the ``j`` smallest of them.
+    """
+    n = inst.n
+    d0 = np.asarray(inst.dist[0, 1:], dtype=float)
+    if n == 1:
+        return d0.copy()
+    between = np.asarray(inst.dist[1:, 1:], dtype=float) + np.diag(np.full(n, np.inf))
+    nn = np.sort(between.min(axis=1))
+    return float(d0.min()) + np.concatenate(([0.0], np.cumsum(nn[: n - 1])))
+
+
 def build_global_relaxation(inst: Instance, tour_lb: float) -> tuple[cp.Problem, cp.Variable]:
-    """The cvxpy problem of the every-tour relaxation (module docstring), not solved."""
+    """The cvxpy problem of the every-tour relaxation (module docstring), not solved.
+
+    On every stretch ``[a, b)`` of the flight the load is at least the larger of the radial bound
+    (the seeds of the areas with ``d(0, i) >= b``, a linear function of ``sigma``) and a count
+    bound: before ``P[j]`` (:func:`arrival_lower_bounds`) fewer than ``j + 1`` areas have been
+    reached, so at least ``n - j`` are still ahead, carrying at least their ``n - j`` smallest
+    ``q_i`` (one unit each). The stretches run from 0 to the tour-length bound ``tour_lb``.
+    """
     n = inst.n
     d0 = np.asarray(inst.dist[0, 1:], dtype=float)
     order = np.argsort(d0, kind="stable")
     radii = d0[order]
-    seg = np.diff(np.concatenate(([0.0], radii)))  # segment j ends at the j-th nearest area
+    arrive = arrival_lower_bounds(inst)
+    q_small = np.sort(inst.q)
+    # seeds of the n - j lightest areas, j = 0..n (the count bound once j areas may be reached)
+    lightest = np.concatenate((np.cumsum(q_small[::-1])[::-1], [0.0]))
+    cuts = np.unique(np.concatenate(([0.0], radii, arrive, [max(tour_lb, 0.0)])))
+    cuts = cuts[cuts <= max(tour_lb, float(radii[-1]))]
     sigma = cp.Variable(n, name="sigma")
     q_sorted = cp.multiply(inst.q[order], sigma[order])
-    ahead = np.triu(np.ones((n, n)))  # segment j carries the areas j, j+1, ... in radial order
-    loads = ahead @ q_sorted
-    keep = seg > 0
-    flight_const = inst.k * max(tour_lb - float(radii[-1]), 0.0) * inst.mass**1.5
-    flight = flight_const
-    if keep.any():
-        flight = flight + inst.k * (seg[keep] @ cp.power(inst.mass + loads[keep], 1.5))
+    lengths, rows, floors = [], [], []
+    for a, b in zip(cuts[:-1], cuts[1:], strict=True):
+        if b <= a:
+            continue
+        # areas not reached before b: radial d(0, i) >= b (the stretch ends no later than them)
+        first_ahead = int(np.searchsorted(radii, b, side="left"))
+        reached = int(np.searchsorted(arrive, a, side="right"))  # at most this many by a
+        rows.append(first_ahead)
+        floors.append(lightest[min(reached, n)])
+        lengths.append(b - a)
     cap = inst.cap.astype(float)
+    flight: cp.Expression | float = 0.0
+    if lengths:
+        ahead = np.zeros((len(rows), n))
+        for r, first in enumerate(rows):
+            ahead[r, first:] = 1.0
+        radial = ahead @ q_sorted
+        load = cp.maximum(radial, np.array(floors))
+        flight = inst.k * (np.array(lengths) @ cp.power(inst.mass + load, 1.5))
+    covered = float(cuts[-1]) if lengths else 0.0
+    flight = flight + inst.k * max(tour_lb - covered, 0.0) * inst.mass**1.5
     constraints = [
         sigma >= 1,
         sigma <= cap,

@@ -120,8 +120,6 @@ FAMILY_IDS: dict[str, int] = {
     "hard": 1408,
 }
 
-#: Shipped family sets: set name -> (family, sizes N, sides, seeds). Files in ``instances/``.
-FAMILY_SETS: dict[str, tuple[str, tuple[int, ...], tuple[int, ...], tuple[int, ...]]] = {}
 
 
 def _coordinates(fam: Family, rng: np.random.Generator, side: int, n: int) -> np.ndarray:
@@ -188,13 +186,3 @@ def generate_family(family: str, side: int, n: int, seed: int) -> Instance:
         greedy_load = float(inst.q @ alloc.sigma)
         inst = inst.replace(seed_capacity=base_load + 0.5 * (greedy_load - base_load))
     return inst
-
-
-def generate_family_set(set_name: str) -> list[Instance]:
-    """Every instance of a shipped family set, in (N, side, seed) order."""
-    if set_name not in FAMILY_SETS:
-        raise InputError(f"set: expected one of {sorted(FAMILY_SETS)}, got {set_name!r}")
-    family, sizes, sides, seeds = FAMILY_SETS[set_name]
-    return [
-        generate_family(family, side, n, seed) for n in sizes for side in sides for seed in seeds
-    ]

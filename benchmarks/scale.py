@@ -1,0 +1,518 @@
+"""The methods at sizes the paper never reached (issue 14): references, runs and the scale table.
+
+* ``python -m benchmarks.scale references --set uniform [--sizes 25] --time-limit 600`` proves
+  (or bounds) every instance of a family set with ``--algorithm exact`` (one subprocess per
+  instance, so that ``max_rss_mb`` is the instance's own) and writes ``results/exact/<set>.csv``
+  and ``.solu`` in the layout of ``results/exact/paper.csv``, after every instance.
+* ``python -m benchmarks.scale runs`` runs ``ALGORITHMS`` on the scale instances (``SCALE``: the
+  shipped sets up to N = 20 with their proven optima, and the ``uniform`` family at N = 25, 30,
+  50, 100) and writes one row per run to ``results/bench/scale_runs.csv``.
+* ``python -m benchmarks.scale table`` (and :func:`run`, the ``make bench`` part) writes
+  ``results/bench/scale.md`` and ``scale_summary.csv``: run time and gap against N, the fitted
+  run-time exponent, and where each method stops being useful.
+* ``python -m benchmarks.scale select`` measures the candidate families (docs/families.md).
+
+Gaps are to the best upper bound of ``results/exact/`` (the proven optimum where there is one,
+otherwise the bound of the exact solver: the tighter of the labelling's root bound and the convex
+relaxation), and to the best plan known (the most units restored by any run or reference). Times
+are wall clock and process CPU on the shared 2-core machine (load average in the files).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from grassland.core.evaluator import evaluate
+from grassland.core.generator import FAMILY_SETS, SCENARIOS, generate_set
+from grassland.core.instance import Instance, read_instance
+from grassland.core.io import atomic_write_text
+
+ROOT = Path(__file__).resolve().parents[1]
+ALGORITHMS = ("greedy", "chapbilm", "chails", "coop-dp", "ortools-dp")
+#: The scale instances: (instance names, seeds per stochastic algorithm). Up to N = 20 the
+#: paper generator's shipped sets (proven optima in results/exact/), from N = 25 the ``uniform``
+#: family (battery scaled to the paper's pressure, docs/families.md).
+SCALE: tuple[tuple[str, ...], ...] = (
+    ("small-s500-n5-i1", "small-s1000-n5-i1"),
+    ("small-s500-n8-i1", "small-s1000-n8-i1"),
+    ("small-s500-n12-i1", "small-s1000-n12-i1"),
+    ("paper-s500-n15-i1", "paper-s1000-n15-i1"),
+    ("large-s500-n20-i1", "large-s1000-n20-i1"),
+    ("uniform-s500-n25-i1", "uniform-s1000-n25-i1"),
+    ("uniform-s500-n30-i1", "uniform-s1000-n30-i1"),
+    ("uniform-s500-n50-i1", "uniform-s1000-n50-i1"),
+    ("uniform-s500-n100-i1", "uniform-s1000-n100-i1"),
+)
+STOCHASTIC = ("chapbilm", "chails")
+#: Wall-clock cap per heuristic run: coop-dp's full neighbourhood (O(N^2) moves, each scored by
+#: an allocation) would otherwise run for many minutes at N = 50.
+TIME_LIMIT_S = 60.0
+COLUMNS = [
+    "instance", "status", "restored", "upper_bound", "gap", "seconds", "cpu_s", "tour", "sigma",
+    "passes", "target_proved_infeasible", "labels", "labels_kept", "bound", "peak_memory_mb",
+    "incumbent", "incumbent_source", "incumbent_seconds", "threads", "max_rss_mb",
+]  # fmt: skip
+
+
+def load() -> str:
+    """The machine's load averages, as ``uptime`` prints them."""
+    return "load average {:.2f}, {:.2f}, {:.2f}".format(*os.getloadavg())
+
+
+def instance(name: str) -> Instance:
+    """A shipped instance by name (its file under ``instances/``)."""
+    return read_instance(ROOT / "instances" / f"{name}.json")
+
+
+def set_instances(set_name: str, sizes: tuple[int, ...] | None = None) -> list[Instance]:
+    """The instances of a shipped set, read from their files (generated if a file is missing)."""
+    out = []
+    for gen in generate_set(set_name):
+        if sizes is not None and len(gen.areas) not in sizes:
+            continue
+        path = ROOT / "instances" / f"{gen.name}.json"
+        out.append(read_instance(path) if path.exists() else gen)
+    return out
+
+
+# --- references -------------------------------------------------------------------------------
+
+
+def incumbent_for(
+    inst: Instance, time_limit: float = 60.0
+) -> tuple[tuple[np.ndarray, np.ndarray] | None, str, float]:
+    """The warm start of the proofs: ``coop-dp`` (seed 1, at most ``time_limit`` s), if feasible."""
+    from grassland.heuristics.coop_dp import solve as coop_dp
+
+    start = time.perf_counter()
+    res = coop_dp(inst, seed=1, time_limit=time_limit)
+    seconds = time.perf_counter() - start
+    if res.tour is None or res.sigma is None or not evaluate(inst, res.tour, res.sigma).feasible:
+        return None, "none", seconds
+    return (np.asarray(res.tour), np.asarray(res.sigma)), "coop-dp", seconds
+
+
+def prove(inst: Instance, time_limit: float, threads: int, memory_limit_gb: float) -> dict[str, Any]:
+    """``exact`` (method ``auto``) on ``inst`` with the coop-dp warm start; one reference row."""
+    from grassland.formulations import exact
+
+    plan, source, t_inc = incumbent_for(inst)
+    cpu0 = time.process_time()
+    res = exact.solve(
+        inst, time_limit=time_limit, incumbent_plan=plan, incumbent_source=source,
+        threads=threads, memory_limit_gb=memory_limit_gb,
+    )  # fmt: skip
+    cpu = time.process_time() - cpu0
+    st = res.stats
+    restored = None
+    if res.tour is not None and res.sigma is not None:
+        ev = evaluate(inst, res.tour, res.sigma)
+        assert ev.feasible, ev.violations  # the solvers re-score; this is the bench's own check
+        restored = ev.restored
+    return {
+        "instance": inst.name,
+        "status": st["status"],
+        "restored": restored,
+        "upper_bound": st.get("upper_bound"),
+        "gap": st.get("gap"),
+        "seconds": round(res.runtime_s, 3),
+        "cpu_s": st.get("cpu_s", round(cpu, 3)),
+        "tour": "" if res.tour is None else " ".join(map(str, inst.tour_to_ids(res.tour))),
+        "sigma": "" if res.sigma is None else " ".join(map(str, map(int, res.sigma))),
+        "passes": st.get("rounds", st.get("passes")),
+        "target_proved_infeasible": st.get("target_proved_infeasible"),
+        "labels": st.get("labels"),
+        "labels_kept": st.get("labels_kept"),
+        "bound": st.get("bound", st["method"]) if st.get("upper_bound_source") in (
+            None, "proof") else st["upper_bound_source"],
+        "peak_memory_mb": st.get("peak_memory_mb"),
+        "incumbent": None if plan is None else int(plan[1].sum()),
+        "incumbent_source": source,
+        "incumbent_seconds": round(t_inc, 3),
+        "threads": threads,
+        "max_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+    }
+
+
+def solu_text(df: pd.DataFrame) -> str:
+    """MIPLIB-style ``.solu`` lines: ``=opt=``, ``=inf=``, or ``=best=`` and ``=bestdual=``."""
+    lines = []
+    for row in df.itertuples():
+        if row.status == "optimal":
+            lines.append(f"=opt= {row.instance} {int(row.restored)}")
+        elif row.status == "infeasible":
+            lines.append(f"=inf= {row.instance}")
+        else:
+            if pd.notna(row.restored):
+                lines.append(f"=best= {row.instance} {int(row.restored)}")
+            if pd.notna(row.upper_bound):
+                lines.append(f"=bestdual= {row.instance} {int(row.upper_bound)}")
+    return "\n".join(lines) + "\n"
+
+
+def references(
+    set_name: str,
+    exact_dir: Path,
+    time_limit: float,
+    threads: int,
+    memory_limit_gb: float,
+    sizes: tuple[int, ...] | None = None,
+    names: tuple[str, ...] | None = None,
+) -> pd.DataFrame:
+    """Prove (or bound) the instances of a family set; merge them into ``<set>.csv``/``.solu``.
+
+    Each instance runs in its own process (``python -m benchmarks.scale prove NAME``). Rows
+    already in the file for other instances are kept; a re-run replaces an instance's row.
+    """
+    path = exact_dir / f"{set_name}.csv"
+    old = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=COLUMNS)
+    insts = set_instances(set_name, sizes)
+    if names:
+        insts = [i for i in insts if i.name in names]
+    rows = old.to_dict("records")
+    for inst in insts:
+        cmd = [sys.executable, "-m", "benchmarks.scale", "prove", inst.name,
+               "--time-limit", str(time_limit), "--threads", str(threads),
+               "--memory-limit-gb", str(memory_limit_gb)]  # fmt: skip
+        print(f"[{load()}] {inst.name} ...", flush=True)
+        out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
+        if out.returncode != 0:
+            raise RuntimeError(f"prove {inst.name} failed:\n{out.stderr[-2000:]}")
+        row = json.loads(out.stdout.strip().splitlines()[-1])
+        rows = [r for r in rows if r["instance"] != inst.name] + [row]
+        print(
+            f"  {row['status']} {row['restored']}/{row['upper_bound']} in {row['seconds']:.1f} s "
+            f"(cpu {row['cpu_s']}), labels {row['labels']}, rss {row['max_rss_mb']} MB",
+            flush=True,
+        )
+        df = pd.DataFrame(rows, columns=COLUMNS)
+        df = df.sort_values("instance", key=lambda c: c.map(_order)).reset_index(drop=True)
+        for col in ("restored", "upper_bound", "passes", "target_proved_infeasible", "labels",
+                    "labels_kept", "incumbent", "threads"):  # fmt: skip
+            df[col] = pd.to_numeric(df[col]).astype("Int64")
+        exact_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, df.to_csv(index=False))
+        atomic_write_text(exact_dir / f"{set_name}.solu", solu_text(df))
+    return pd.read_csv(path)
+
+
+def _order(name: str) -> tuple[Any, ...]:
+    fam, side, n, seed = name.split("-")
+    return (fam, int(n[1:]), int(side[1:]), int(seed[1:]))
+
+
+# --- heuristics at scale --------------------------------------------------------------------
+
+
+def run_one(
+    inst: Instance, algorithm: str, seed: int, time_limit: float | None = None
+) -> tuple[dict[str, Any], tuple[np.ndarray, np.ndarray] | None]:
+    """One heuristic run: its row (restored, re-scored; wall and CPU seconds) and its plan."""
+    from grassland.app import algorithms
+
+    start, cpu0 = time.perf_counter(), time.process_time()
+    res = algorithms.run(algorithm, inst, seed=seed, time_limit=time_limit)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+    ok = res.tour is not None and res.sigma is not None
+    ev = evaluate(inst, res.tour, res.sigma) if ok else None
+    feasible = bool(ev is not None and ev.feasible)
+    row = {
+        "instance": inst.name,
+        "n": inst.n,
+        "algorithm": algorithm,
+        "seed": seed,
+        "restored": ev.restored if ev is not None and feasible else None,
+        "feasible": feasible,
+        "wall_s": round(wall, 4),
+        "cpu_s": round(cpu, 4),
+        "time_limit_s": time_limit,
+        "stopped": bool(time_limit is not None and wall >= 0.98 * time_limit),
+    }
+    plan = (np.asarray(res.tour), np.asarray(res.sigma)) if feasible else None
+    return row, plan
+
+
+def scale_runs(
+    out_path: Path,
+    groups: tuple[tuple[str, ...], ...] = SCALE,
+    algorithms: tuple[str, ...] = ALGORITHMS,
+    seeds: tuple[int, ...] = (1,),
+    time_limit: float | None = TIME_LIMIT_S,
+) -> pd.DataFrame:
+    """Every algorithm on every scale instance (stochastic ones once per seed); rows appended.
+
+    Every run gets ``time_limit`` seconds of wall clock (the methods stop at their default budget
+    or there, whichever comes first; ``stopped`` says which).
+    """
+    rows = pd.read_csv(out_path).to_dict("records") if out_path.exists() else []
+    done = {(r["instance"], r["algorithm"], int(r["seed"])) for r in rows}
+    for names in groups:
+        for name in names:
+            inst = instance(name)
+            for alg in algorithms:
+                for seed in seeds if alg in STOCHASTIC else seeds[:1]:
+                    if (name, alg, seed) in done:
+                        continue
+                    row, _ = run_one(inst, alg, seed, time_limit)
+                    row["load"] = round(os.getloadavg()[0], 2)
+                    rows.append(row)
+                    print(row, flush=True)
+                    out_path.parent.mkdir(parents=True, exist_ok=True)
+                    atomic_write_text(out_path, pd.DataFrame(rows).to_csv(index=False))
+    return pd.DataFrame(rows)
+
+
+def references_frame(exact_dir: Path) -> pd.DataFrame:
+    """Best upper bound and best reference plan per instance, from every ``exact_dir/*.csv``."""
+    frames = []
+    for path in sorted(exact_dir.glob("*.csv")):
+        df = pd.read_csv(path)
+        if {"instance", "status", "restored", "upper_bound"} <= set(df.columns):
+            frames.append(df[["instance", "status", "restored", "upper_bound"]])
+    ref = pd.concat(frames, ignore_index=True)
+    ref["proven"] = ref["status"] == "optimal"
+    return ref.groupby("instance").agg(
+        upper_bound=("upper_bound", "min"), ref_restored=("restored", "max"),
+        proven=("proven", "max"),
+    )  # fmt: skip
+
+
+def fit_exponent(n: np.ndarray, seconds: np.ndarray) -> float:
+    """Least-squares slope of ``log(seconds)`` against ``log(n)``: run time ~ ``n ** slope``."""
+    keep = (seconds > 0) & (n > 0)
+    if keep.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(n[keep]), np.log(seconds[keep]), 1)[0])
+
+
+def scale_table(runs: pd.DataFrame, exact_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per (N, algorithm): median wall and CPU seconds, mean gap to the bound and to the best."""
+    ref = references_frame(exact_dir)
+    df = runs.join(ref, on="instance")
+    best_run = df.groupby("instance")["restored"].max()
+    df["best_known"] = np.fmax(df["instance"].map(best_run), df["ref_restored"].fillna(0))
+    df["gap_bound_pct"] = 100 * (df["upper_bound"] - df["restored"]) / df["upper_bound"]
+    df["gap_best_pct"] = 100 * (df["best_known"] - df["restored"]) / df["best_known"]
+    table = (
+        df.groupby(["n", "algorithm"])
+        .agg(
+            runs=("restored", "size"),
+            instances=("instance", "nunique"),
+            proven=("proven", "mean"),
+            median_wall_s=("wall_s", "median"),
+            median_cpu_s=("cpu_s", "median"),
+            mean_gap_bound_pct=("gap_bound_pct", "mean"),
+            mean_gap_best_pct=("gap_best_pct", "mean"),
+            worst_gap_best_pct=("gap_best_pct", "max"),
+        )
+        .reset_index()
+    )
+    fits = []
+    for alg, part in table.groupby("algorithm"):
+        big = part[part["n"] >= 15]
+        fits.append({
+            "algorithm": alg,
+            "exponent_all": fit_exponent(part["n"].to_numpy(float),
+                                         part["median_cpu_s"].to_numpy(float)),
+            "exponent_n15_up": fit_exponent(big["n"].to_numpy(float),
+                                            big["median_cpu_s"].to_numpy(float)),
+        })  # fmt: skip
+    return table, pd.DataFrame(fits)
+
+
+#: A method is "useful" at N while its median run stays within this many CPU seconds and its mean
+#: gap to the best plan known within this many percent (docs/families.md explains the choice).
+USEFUL_CPU_S = 60.0
+USEFUL_GAP_PCT = 2.0
+
+
+def useful_up_to(table: pd.DataFrame) -> dict[str, str]:
+    """Per algorithm: the largest measured N up to which every size met both usefulness bars."""
+    out = {}
+    for alg, part in table.sort_values("n").groupby("algorithm"):
+        last, why = None, "met both bars at every measured N"
+        for r in part.itertuples():
+            slow = r.median_cpu_s > USEFUL_CPU_S
+            weak = r.mean_gap_best_pct > USEFUL_GAP_PCT
+            if slow or weak:
+                why = (f"at N = {r.n}: " + ", ".join(
+                    ([f"median {r.median_cpu_s:.1f} CPU s"] if slow else [])
+                    + ([f"mean gap to best known {r.mean_gap_best_pct:.2f} %"] if weak else [])))
+                break
+            last = r.n
+        out[alg] = f"N <= {last}" if last is not None else "never", why
+    return {k: f"{v[0]} ({v[1]})" for k, v in out.items()}
+
+
+def write_table(runs_path: Path, exact_dir: Path, out_dir: Path) -> pd.DataFrame:
+    """``scale_summary.csv``, ``scale_fit.csv`` and ``scale.md`` from the runs file."""
+    runs = pd.read_csv(runs_path)
+    table, fits = scale_table(runs, exact_dir)
+    atomic_write_text(out_dir / "scale_summary.csv", table.to_csv(index=False))
+    atomic_write_text(out_dir / "scale_fit.csv", fits.to_csv(index=False))
+    wide_t = table.pivot(index="n", columns="algorithm", values="median_cpu_s")
+    wide_b = table.pivot(index="n", columns="algorithm", values="mean_gap_bound_pct")
+    wide_g = table.pivot(index="n", columns="algorithm", values="mean_gap_best_pct")
+    loads = runs["load"].describe() if "load" in runs else None
+    md = [
+        "# The heuristics at scale: run time and gap against N",
+        "",
+        f"{len(runs)} runs on {runs['instance'].nunique()} instances (S = 500 and 1000, seed 1 "
+        "of each size; N <= 20 the paper generator's shipped sets, N >= 25 the `uniform` family), "
+        "one process, `nice 10`, on the shared 2-core machine"
+        + (f" (1-minute load average {loads['min']:.1f}-{loads['max']:.1f} during the runs)"
+           if loads is not None else "") + ".",
+        "Written by `python -m benchmarks.scale table` from `scale_runs.csv`.",
+        "",
+        "## Median CPU seconds per run",
+        "",
+        wide_t.round(3).to_markdown(),
+        "",
+        "## Mean gap to the best upper bound (%)",
+        "",
+        "The bound is the proven optimum where `results/exact/` has one (all N <= 20; the proven "
+        "N = 25 instances), otherwise the exact solver's bound, so at N >= 30 this gap mixes the "
+        "method's shortfall with the bound's looseness.",
+        "",
+        wide_b.round(2).to_markdown(),
+        "",
+        "## Mean gap to the best plan known (%)",
+        "",
+        wide_g.round(2).to_markdown(),
+        "",
+        "## Run-time growth",
+        "",
+        "Least-squares slope of log(median CPU s) against log(N) (run time ~ N^slope), over all "
+        "sizes and over N >= 15.",
+        "",
+        fits.round(2).to_markdown(index=False),
+        "",
+        "## Where each method stops being useful",
+        "",
+        f"Useful at N: median run <= {USEFUL_CPU_S:g} CPU s and mean gap to the best plan known "
+        f"<= {USEFUL_GAP_PCT:g} %.",
+        "",
+    ]
+    for alg, verdict in useful_up_to(table).items():
+        md.append(f"- `{alg}`: {verdict}")
+    md.append("")
+    atomic_write_text(out_dir / "scale.md", "\n".join(md))
+    return table
+
+
+def run(out_dir: Path, quick: bool = False) -> None:
+    """``make bench``: the scale runs (quick: N <= 30 only) and the table."""
+    out_dir = Path(out_dir)
+    groups = tuple(g for g in SCALE if not quick or int(g[0].split("-n")[1].split("-")[0]) <= 30)
+    path = out_dir / ("scale_runs_quick.csv" if quick else "scale_runs.csv")
+    if path.exists():
+        path.unlink()  # make bench re-measures from scratch
+    scale_runs(path, groups)
+    write_table(path, ROOT / "results" / "exact", out_dir)
+
+
+# --- family selection -----------------------------------------------------------------------
+
+
+def select(out_path: Path, families: tuple[str, ...], n: int, seeds: tuple[int, ...],
+           time_limit: float) -> pd.DataFrame:  # fmt: skip
+    """Greedy, CHAPBILM and coop-dp against the labelling's optimum on candidate families.
+
+    ``paper`` stands for the paper's generator; ``open`` and ``hard`` draw ``2 n`` areas (about
+    half are skipped). One row per instance; the optimum is proved with the best plan as start.
+    """
+    from grassland.core.families import generate_family
+    from grassland.core.generator import generate
+    from grassland.formulations.labelling import solve_labelling
+
+    rows = []
+    for fam in families:
+        size = 2 * n if fam in ("open", "hard") else n
+        for side in SCENARIOS:
+            for seed in seeds:
+                inst = (generate(side, size, seed, "paper") if fam == "paper"
+                        else generate_family(fam, side, size, seed))  # fmt: skip
+                row: dict[str, Any] = {"family": fam, "instance": inst.name, "n": inst.n}
+                best: tuple[int, Any] = (-1, None)
+                for alg in ("greedy", "chapbilm", "coop-dp"):
+                    r, plan = run_one(inst, alg, 1)
+                    row[alg] = r["restored"]
+                    row[f"{alg}_cpu_s"] = r["cpu_s"]
+                    if plan is not None and r["restored"] > best[0]:
+                        best = (r["restored"], plan)
+                lab = solve_labelling(inst, best[1], time_limit=time_limit)
+                row["optimum"] = lab.stats["upper_bound"]
+                row["status"] = lab.stats["status"]
+                rows.append(row)
+                print(row, flush=True)
+                atomic_write_text(out_path, pd.DataFrame(rows).to_csv(index=False))
+    return pd.DataFrame(rows)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.scale")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("references", help="prove or bound a family set")
+    r.add_argument("--set", required=True, choices=sorted(FAMILY_SETS))
+    r.add_argument("--sizes", default=None, help="comma-separated N (default: all)")
+    r.add_argument("--names", default=None, help="comma-separated instance names")
+    r.add_argument("--exact-dir", type=Path, default=ROOT / "results" / "exact")
+    r.add_argument("--time-limit", type=float, default=600.0)
+    r.add_argument("--threads", type=int, default=1)
+    r.add_argument("--memory-limit-gb", type=float, default=6.0)
+    o = sub.add_parser("prove", help="one instance; prints its reference row as JSON")
+    o.add_argument("name")
+    o.add_argument("--time-limit", type=float, default=600.0)
+    o.add_argument("--threads", type=int, default=1)
+    o.add_argument("--memory-limit-gb", type=float, default=6.0)
+    u = sub.add_parser("runs", help="the heuristics on the scale instances")
+    u.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "scale_runs.csv")
+    u.add_argument("--seeds", default="1")
+    u.add_argument("--max-n", type=int, default=100)
+    u.add_argument("--algorithms", default=",".join(ALGORITHMS))
+    t = sub.add_parser("table", help="scale.md from the runs")
+    t.add_argument("--runs", type=Path, default=ROOT / "results" / "bench" / "scale_runs.csv")
+    t.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
+    s = sub.add_parser("select", help="measure candidate families")
+    s.add_argument("--families", default="paper,uniform,cluster,centre,edge,mixed,seedcap,open,hard")
+    s.add_argument("--n", type=int, default=15)
+    s.add_argument("--seeds", default="1,2")
+    s.add_argument("--time-limit", type=float, default=120.0)
+    s.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "families_select.csv")
+    args = p.parse_args(argv)
+    if args.cmd == "references":
+        references(
+            args.set, args.exact_dir, args.time_limit, args.threads, args.memory_limit_gb,
+            None if args.sizes is None else tuple(int(v) for v in args.sizes.split(",")),
+            None if args.names is None else tuple(args.names.split(",")),
+        )  # fmt: skip
+    elif args.cmd == "prove":
+        row = prove(instance(args.name), args.time_limit, args.threads, args.memory_limit_gb)
+        print(json.dumps(row, default=lambda v: v.item() if hasattr(v, "item") else str(v)))
+    elif args.cmd == "runs":
+        groups = tuple(
+            g for g in SCALE if int(g[0].split("-n")[1].split("-")[0]) <= args.max_n
+        )
+        scale_runs(args.out, groups, tuple(args.algorithms.split(",")),
+                   tuple(int(v) for v in args.seeds.split(",")))  # fmt: skip
+    elif args.cmd == "table":
+        print(write_table(args.runs, ROOT / "results" / "exact", args.out_dir).to_string())
+    else:
+        select(args.out, tuple(args.families.split(",")), args.n,
+               tuple(int(v) for v in args.seeds.split(",")), args.time_limit)  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
