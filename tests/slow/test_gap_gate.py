@@ -51,6 +51,38 @@ THRESHOLDS: dict[str, float] = {
 }
 
 
+#: The family part (issue 14): a small fast family on which ``greedy`` (no search) is measurably
+#: worse than CHAPBILM, so a regression in the *search* shows, not only one in the allocation.
+#: On the N <= 8 paper-generator instances above, greedy is within 1 % of the optimum and
+#: CHAPBILM's margin over it is too small to gate on.
+FAMILY_GATE = ("seedcap", 8)
+#: Mean gap allowed (%) on the family gate, per algorithm; measured over three seeds (GATE_SEED,
+#: 1, 2): the comment gives the largest mean of the three. ``greedy`` is deterministic.
+#: Measured on the 12 ``seedcap`` N = 8 instances (results/exact/seedcap.csv, all MILP-proven)
+#: with ``python tests/slow/test_gap_gate.py --part family --seeds 20240601,1,2``: CHAPBILM,
+#: CHAILS and coop-dp 0.00 % on all three seeds, greedy 4.19 % (worst instance 13.0 %), 32-42 s
+#: per seed on two processes. A search that degrades towards greedy crosses 1 %.
+FAMILY_THRESHOLDS: dict[str, float] = {
+    "chapbilm": 1.0,  # measured 0.00 %
+    "chails": 1.0,  # measured 0.00 %
+    "coop-dp": 0.5,  # measured 0.00 %
+    "greedy": 5.0,  # measured 4.19 % (deterministic): an allocation regression shows here
+}
+FAMILY_ALGORITHMS = tuple(FAMILY_THRESHOLDS)
+#: ``greedy``'s mean gap must exceed CHAPBILM's by at least this (points): the family still
+#: separates the two, i.e. the gate has the power to see a search that degrades to greedy.
+FAMILY_MARGIN = 2.0  # measured 4.19 points
+
+
+def family_gate_instances() -> tuple[list, pd.DataFrame]:
+    """The family gate's instances (those with an ``optimal`` reference) and their references."""
+    family, n = FAMILY_GATE
+    files = sorted((ROOT / "instances").glob(f"{family}-s*-n{n}-i*.json"))
+    refs = reports.load_references(ROOT / "results" / "exact", [f.stem for f in files])
+    refs = refs[refs["status"] == "optimal"]
+    return [read_instance(f) for f in files if f.stem in refs.index], refs
+
+
 def gate_instances() -> tuple[list, pd.DataFrame]:
     """The gate instances (those with an ``optimal`` reference) and their references."""
     inst_dir = ROOT / "instances"
@@ -71,14 +103,27 @@ def available(names: list[str]) -> list[str]:
     return out
 
 
-def measure(store_path: Path, jobs: int = 2) -> pd.DataFrame:
-    """Run every available gated algorithm on the gate instances; one row per run with its gap."""
-    insts, refs = gate_instances()
-    names = available(list(THRESHOLDS))
+def measure(
+    store_path: Path,
+    jobs: int = 2,
+    seed: int = GATE_SEED,
+    part: str = "paper",
+) -> pd.DataFrame:
+    """Run every available gated algorithm on the gate instances; one row per run with its gap.
+
+    ``part`` is ``"paper"`` (the N <= 8 instances, ``THRESHOLDS``) or ``"family"``
+    (``FAMILY_GATE``, ``FAMILY_THRESHOLDS``).
+    """
+    if part == "family":
+        insts, refs = family_gate_instances()
+        names = available(list(FAMILY_ALGORITHMS))
+    else:
+        insts, refs = gate_instances()
+        names = available(list(THRESHOLDS))
     if not insts or not names:
         return pd.DataFrame(columns=["algorithm", "instance", "gap", "status"])
     specs = [algorithms.get(n) for n in names]
-    tasks = campaign.plan_tasks(insts, specs, 1, GATE_SEED)
+    tasks = campaign.plan_tasks(insts, specs, 1, seed)
     with Store(store_path) as store:
         campaign.run_campaign(tasks, store, jobs=jobs, progress=False)
         rows = store.frame()
@@ -116,21 +161,63 @@ def test_mean_gap_within_threshold(name, measured):
     )
 
 
-def test_gate_stays_within_five_minutes(measured):
+def test_gate_stays_within_five_minutes(measured, measured_family):
     _, _, seconds = measured
-    assert seconds < 300, f"the gap gate took {seconds:.0f} s; it must stay under 5 minutes"
+    _, _, family_seconds = measured_family
+    total = seconds + family_seconds
+    assert total < 300, f"the gap gate took {total:.0f} s; it must stay under 5 minutes"
+
+
+@pytest.fixture(scope="module")
+def measured_family(tmp_path_factory):
+    insts, _ = family_gate_instances()
+    if not insts:
+        pytest.skip(f"no proven optima in results/exact/ for the family gate {FAMILY_GATE} yet")
+    start = time.perf_counter()
+    out = measure(tmp_path_factory.mktemp("gate") / "family.sqlite", part="family")
+    return out, len(insts), time.perf_counter() - start
+
+
+@pytest.mark.parametrize("name", list(FAMILY_THRESHOLDS))
+def test_family_mean_gap_within_threshold(name, measured_family):
+    frame, n_inst, _ = measured_family
+    if name not in available([name]):
+        pytest.skip(f"{name} is not available in this build yet")
+    mine = frame[frame["algorithm"] == name]
+    assert (mine["status"] == "ok").all(), f"{name} raised: see the stored errors"
+    assert len(mine) == n_inst
+    gap = float(mine["gap"].mean())
+    assert gap <= FAMILY_THRESHOLDS[name] + 1e-9, (
+        f"{name}: mean gap {gap:.3f} % over {n_inst} {FAMILY_GATE[0]} instances exceeds "
+        f"{FAMILY_THRESHOLDS[name]} %"
+    )
+
+
+def test_family_separates_greedy_from_chapbilm(measured_family):
+    """The family keeps its power: greedy stays measurably worse than CHAPBILM on it."""
+    frame, _, _ = measured_family
+    if not {"greedy", "chapbilm"} <= set(available(["greedy", "chapbilm"])):
+        pytest.skip("greedy or chapbilm is not available in this build")
+    mean = frame.groupby("algorithm")["gap"].mean()
+    assert mean["greedy"] - mean["chapbilm"] >= FAMILY_MARGIN, mean.to_dict()
 
 
 if __name__ == "__main__":  # print the measurement the thresholds come from
+    import argparse
     import tempfile
 
-    with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        res = measure(Path(d) / "gate.sqlite")
-        took = time.perf_counter() - t0
-    insts, _ = gate_instances()
-    summary = res.groupby("algorithm")["gap"].agg(["mean", "max", "count"])
-    summary["threshold"] = [THRESHOLDS[a] for a in summary.index]
-    print(f"{len(insts)} gate instances (N in {GATE_SIZES}), seed {GATE_SEED}, {took:.0f} s")
-    print(summary.round(3).to_markdown())
+    cli = argparse.ArgumentParser()
+    cli.add_argument("--part", choices=["paper", "family"], default="paper")
+    cli.add_argument("--seeds", default=str(GATE_SEED), help="comma-separated campaign seeds")
+    args = cli.parse_args()
+    table = THRESHOLDS if args.part == "paper" else FAMILY_THRESHOLDS
+    for run_seed in (int(v) for v in args.seeds.split(",")):
+        with tempfile.TemporaryDirectory() as d:
+            t0 = time.perf_counter()
+            res = measure(Path(d) / "gate.sqlite", seed=run_seed, part=args.part)
+            took = time.perf_counter() - t0
+        summary = res.groupby("algorithm")["gap"].agg(["mean", "max", "count"])
+        summary["threshold"] = [table.get(a, float("nan")) for a in summary.index]
+        print(f"part {args.part}, seed {run_seed}, {took:.0f} s")
+        print(summary.round(3).to_markdown())
     sys.exit(0)
