@@ -451,9 +451,11 @@ def select(out_path: Path, families: tuple[str, ...], n: int, seeds: tuple[int, 
                     row[f"{alg}_cpu_s"] = r["cpu_s"]
                     if plan is not None and r["restored"] > best[0]:
                         best = (r["restored"], plan)
+                cpu0 = time.process_time()
                 lab = solve_labelling(inst, best[1], time_limit=time_limit)
                 row["optimum"] = lab.stats["upper_bound"]
                 row["status"] = lab.stats["status"]
+                row["labelling_cpu_s"] = round(time.process_time() - cpu0, 3)
                 rows.append(row)
                 print(row, flush=True)
                 atomic_write_text(out_path, pd.DataFrame(rows).to_csv(index=False))

@@ -37,8 +37,7 @@ FAMILY_SETS: dict[str, tuple[tuple[int, tuple[int, ...], tuple[int, ...]], ...]]
     "seedcap": ((8, tuple(SCENARIOS), (1, 2)), (15, tuple(SCENARIOS), (1, 2))),
     "centre": ((15, tuple(SCENARIOS), (1, 2)),),
     "cluster": ((15, tuple(SCENARIOS), (1, 2)),),
-    "open": ((30, tuple(SCENARIOS), (1, 2)),),  # about half the 30 areas are skipped
-    "hard": ((30, tuple(SCENARIOS), (1, 2)),),
+    "hard": ((30, tuple(SCENARIOS), (1, 2)),),  # about half the 30 areas are skipped
 }
 # ``SETS`` lists them too (their sizes and seeds), so ``grassland generate --set`` and
 # ``grassland exact-set --set`` accept them; the paper's three sets above are unchanged.
