@@ -141,11 +141,13 @@ def solve(
             stats={**base_stats, "error": str(exc)},
             exact=ExactStats("error", method="milp"),
         )
-    upper, source = out.exact.upper_bound, "proof"
-    if out.exact.status not in ("optimal", "infeasible"):
+    upper, source, status = out.exact.upper_bound, "proof", out.exact.status
+    if status not in ("optimal", "infeasible"):
         # stopped unproved: the MILP's dual bound is weak beyond N = 10; the every-tour convex
         # relaxation is valid at any N, so report the tighter of the two
         upper, source = _tighter_bound(inst, out.exact.upper_bound, "milp")
+        if out.tour is not None and upper == out.restored:
+            status = "optimal"  # the plan meets a proven bound: that is a proof
     stats = {
         **base_stats,
         "upper_bound_source": source,
@@ -162,7 +164,7 @@ def solve(
         sigma=out.sigma,
         runtime_s=time.perf_counter() - start,
         stats=stats,
-        exact=ExactStats(out.exact.status, upper, out.exact.lower_bound, "milp"),
+        exact=ExactStats(status, upper, out.exact.lower_bound, "milp"),
     )
 
 

@@ -228,7 +228,12 @@ def _search(
         masks = kern.next_masks(prev["masks"], alive, n)
         if masks.size == 0:
             break
-        pieces = max(1, min(masks.size, max(4 * threads, masks.size // 4000)))
+        # chunks of about 4000 masks, or fewer when the parents hold many labels: the time and
+        # memory limits are checked between chunks, and at N = 25 a chunk of 4000 masks can
+        # take minutes
+        work = int(prev["U"].size) * max(n - _m + 1, 1)
+        pieces = max(4 * threads, masks.size // 4000, work // 2_000_000)
+        pieces = max(1, min(masks.size, pieces))
         chunks = np.array_split(masks, pieces)
         parts: list[Any] = []
         part_bytes = 0
@@ -441,12 +446,25 @@ def solve_labelling(
     data: _Data | None = None
     target = max(best_units + 1, n)
     created = kept = rounds = 0
-    peak = table_bytes(n)
+    need = table_bytes(n)
+    peak = 0  # what was held: nothing until the tables are built
     status = "optimal"
-    if peak > limit_bytes:
+    relaxed = None
+    if n > TABLE_MAX_AREAS or need > limit_bytes:
+        # the tables cost a minute or more here: first try the every-tour relaxation, which may
+        # already meet the incumbent (then the incumbent is optimal) or prove there is no plan
+        from grassland.formulations.relaxation import global_upper_bound
+
+        relaxed = global_upper_bound(inst)
+    if relaxed is not None and relaxed.status == "infeasible" and best is None:
+        status = "infeasible_relaxation"
+    elif relaxed is not None and relaxed.bound is not None and best_units >= relaxed.bound:
+        status = "optimal_relaxation"
+    elif need > limit_bytes:
         status = "memory_limit"  # the tables alone would not fit: fail cleanly, with the bound
     else:
         data = _data(inst, threads)
+        peak = need
         if time.perf_counter() > deadline:
             status = "time_limit"
     pool = ThreadPoolExecutor(threads) if threads > 1 and data is not None else None
@@ -484,7 +502,12 @@ def solve_labelling(
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-    if status in ("optimal", "infeasible"):
+    if status in ("optimal_relaxation", "infeasible_relaxation"):
+        status = status.split("_")[0]
+        upper = None if best is None else best_units
+        stats["target_proved_infeasible"] = None if best is None else best_units + 1
+        stats["upper_bound_source"] = "relaxation"
+    elif status in ("optimal", "infeasible"):
         upper = target - 1 if best is not None else None
         stats["upper_bound_source"] = "proof"
     else:
@@ -496,6 +519,7 @@ def solve_labelling(
         labels_kept=kept,
         rounds=rounds,
         peak_memory_mb=round(peak / 2**20, 1),
+        tables_mb=round(need / 2**20, 1),
         cpu_s=round(time.process_time() - cpu_start, 3),
     )
     return Result(

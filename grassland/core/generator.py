@@ -34,7 +34,11 @@ FAMILY_SETS: dict[str, tuple[tuple[int, tuple[int, ...], tuple[int, ...]], ...]]
         (50, (500, 1000), (1,)),
         (100, (500, 1000), (1,)),
     ),
-    "seedcap": ((8, tuple(SCENARIOS), (1, 2)), (15, tuple(SCENARIOS), (1, 2))),
+    "seedcap": (
+        (8, tuple(SCENARIOS), (1, 2)),
+        (15, tuple(SCENARIOS), (1, 2)),
+        (25, tuple(SCENARIOS), (1,)),
+    ),
     "centre": ((15, tuple(SCENARIOS), (1, 2)),),
     "cluster": ((15, tuple(SCENARIOS), (1, 2)),),
     "hard": ((30, tuple(SCENARIOS), (1, 2)),),  # about half the 30 areas are skipped
