@@ -55,9 +55,9 @@ SCALE: tuple[tuple[str, ...], ...] = (
     ("uniform-s500-n100-i1", "uniform-s1000-n100-i1"),
 )
 STOCHASTIC = ("chapbilm", "chails")
-#: Wall-clock cap per heuristic run: coop-dp's full neighbourhood (O(N^2) moves, each scored by
-#: an allocation) would otherwise run for many minutes at N = 50.
-TIME_LIMIT_S = 60.0
+#: Wall-clock cap per heuristic run (keeps the bench to a few CPU minutes): coop-dp's full
+#: neighbourhood (O(N^2) moves, each scored by an allocation) runs for many minutes at N = 50.
+TIME_LIMIT_S = 30.0
 COLUMNS = [
     "instance", "status", "restored", "upper_bound", "gap", "seconds", "cpu_s", "tour", "sigma",
     "passes", "target_proved_infeasible", "labels", "labels_kept", "bound", "peak_memory_mb",
@@ -103,7 +103,9 @@ def incumbent_for(
     return (np.asarray(res.tour), np.asarray(res.sigma)), "coop-dp", seconds
 
 
-def prove(inst: Instance, time_limit: float, threads: int, memory_limit_gb: float) -> dict[str, Any]:
+def prove(
+    inst: Instance, time_limit: float, threads: int, memory_limit_gb: float
+) -> dict[str, Any]:
     """``exact`` (method ``auto``) on ``inst`` with the coop-dp warm start; one reference row."""
     from grassland.formulations import exact
 
@@ -224,8 +226,9 @@ def run_one(
     start, cpu0 = time.perf_counter(), time.process_time()
     res = algorithms.run(algorithm, inst, seed=seed, time_limit=time_limit)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
-    ok = res.tour is not None and res.sigma is not None
-    ev = evaluate(inst, res.tour, res.sigma) if ok else None
+    ev = None
+    if res.tour is not None and res.sigma is not None:
+        ev = evaluate(inst, res.tour, res.sigma)
     feasible = bool(ev is not None and ev.feasible)
     row = {
         "instance": inst.name,
@@ -432,9 +435,10 @@ def select(out_path: Path, families: tuple[str, ...], n: int, seeds: tuple[int, 
     ``paper`` stands for the paper's generator; ``open`` and ``hard`` draw ``2 n`` areas (about
     half are skipped). One row per instance; the optimum is proved with the best plan as start.
     """
+    from grassland.formulations.labelling import solve_labelling
+
     from grassland.core.families import generate_family
     from grassland.core.generator import generate
-    from grassland.formulations.labelling import solve_labelling
 
     rows = []
     for fam in families:
@@ -487,7 +491,9 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--runs", type=Path, default=ROOT / "results" / "bench" / "scale_runs.csv")
     t.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     s = sub.add_parser("select", help="measure candidate families")
-    s.add_argument("--families", default="paper,uniform,cluster,centre,edge,mixed,seedcap,open,hard")
+    s.add_argument(
+        "--families", default="paper,uniform,cluster,centre,edge,mixed,seedcap,open,hard"
+    )
     s.add_argument("--n", type=int, default=15)
     s.add_argument("--seeds", default="1,2")
     s.add_argument("--time-limit", type=float, default=120.0)

@@ -195,6 +195,28 @@ def _stage0(n: int) -> dict[str, Any]:
     }
 
 
+def _parts(  # type: ignore[no-untyped-def]
+    data: _Data,
+    chunks: list[np.ndarray],
+    prev: dict[str, Any],
+    pos: np.ndarray,
+    target: int,
+    pool: ThreadPoolExecutor | None,
+):
+    """The expanded chunks of a stage, in order (on the pool's threads when there is one)."""
+    if pool is None:
+        for chunk in chunks:
+            yield _expand(data, chunk, prev, pos, target)
+        return
+    futures = [pool.submit(_expand, data, chunk, prev, pos, target) for chunk in chunks]
+    try:
+        for fut in futures:
+            yield fut.result()
+    finally:  # stopped early: drop the chunks not yet started
+        for fut in futures:
+            fut.cancel()
+
+
 def _search(
     data: _Data,
     target: int,
@@ -228,7 +250,7 @@ def _search(
         masks = kern.next_masks(prev["masks"], alive, n)
         if masks.size == 0:
             break
-        # chunks of about 4000 masks, or fewer when the parents hold many labels: the time and
+        # chunks of about 4000 masks, smaller when the parents hold many labels: the time and
         # memory limits are checked between chunks, and at N = 25 a chunk of 4000 masks can
         # take minutes
         work = int(prev["U"].size) * max(n - _m + 1, 1)
@@ -237,36 +259,18 @@ def _search(
         chunks = np.array_split(masks, pieces)
         parts: list[Any] = []
         part_bytes = 0
-
-        def over(part: Any) -> bool:
-            nonlocal part_bytes
+        stop = None
+        for part in _parts(data, chunks, prev, pos, target, pool):
+            parts.append(part)
             part_bytes += sum(int(a.nbytes) for a in part[:6])
             live = fixed + kept_bytes + prev_bytes + part_bytes
             out.peak_bytes = max(out.peak_bytes, live)
-            return live > memory_limit
-
-        stop = None
-        if pool is None:
-            for chunk in chunks:
-                parts.append(_expand(data, chunk, prev, pos, target))
-                if over(parts[-1]):
-                    stop = "memory_limit"
-                elif time.perf_counter() > deadline:
-                    stop = "time_limit"
-                if stop:
-                    break
-        else:
-            futures = [pool.submit(_expand, data, chunk, prev, pos, target) for chunk in chunks]
-            for fut in futures:
-                parts.append(fut.result())
-                if over(parts[-1]):
-                    stop = "memory_limit"
-                elif time.perf_counter() > deadline:
-                    stop = "time_limit"
-                if stop:
-                    for f in futures:
-                        f.cancel()
-                    break
+            if live > memory_limit:
+                stop = "memory_limit"
+            elif time.perf_counter() > deadline:
+                stop = "time_limit"
+            if stop:
+                break
         if stop:
             out.status = stop
             return out

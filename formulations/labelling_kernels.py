@@ -402,7 +402,8 @@ def expand(
                                 while bi > 0 and tab_loads[bi] > l2:
                                     bi -= 1
                                 lo_b = tab_loads[bi]
-                                path = tab[bi, rest] + 1.5 * np.sqrt(mass + lo_b) * (l2 - lo_b) * plen
+                                slope = 1.5 * np.sqrt(mass + lo_b)
+                                path = tab[bi, rest] + slope * (l2 - lo_b) * plen
                                 path += last_leg * _pow15(mass + l2)
                             else:  # no table: every leg before g carries at least l2
                                 path = (plen + last_leg) * _pow15(mass + l2)

@@ -101,7 +101,7 @@ def held_karp_table(dist: np.ndarray, n: int, dtype: type = np.float64) -> np.nd
     rounded, so it never exceeds the double-precision value: still a lower bound, off by at most
     about ``n * 2e-7`` relative. ``O(2^n n^2)`` time, ``2^(n-1) n`` entries.
     """
-    out = np.empty((1 << max(n - 1, 0)) * n, dtype=dtype)
+    out: np.ndarray = np.empty((1 << max(n - 1, 0)) * n, dtype=dtype)
     shrink = 1.0 if np.dtype(dtype) == np.float64 else 1.0 - 2.0**-23
     _held_karp_fill(np.ascontiguousarray(dist, dtype=np.float64), n, out, shrink)
     return out

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from grassland.baselines.exact_tour import held_karp_tour
 from grassland.formulations.labelling import root_upper_bound, stopped_upper_bound
 from grassland.formulations.relaxation import (
     arrival_lower_bounds,
@@ -20,7 +21,6 @@ from grassland.formulations.relaxation import (
     tour_length_lower_bound,
 )
 
-from grassland.baselines.exact_tour import held_karp_tour
 from grassland.core.evaluator import evaluate, tour_legs
 from grassland.core.families import FAMILIES, generate_family
 from grassland.core.generator import generate

@@ -112,3 +112,20 @@ def test_cli_exact_stopped_by_its_time_limit_writes_plan_bound_and_gap(
     assert 0 < data["gap"] < 1
     assert main(["verify", str(path), str(sol)]) == 0
     assert "feasible   yes" in capsys.readouterr().out
+
+
+def test_relaxation_proves_seedcap_n25_without_tables() -> None:
+    """Above 21 areas the relaxation is tried first: a plan that meets it is optimal at once."""
+    import pandas as pd
+
+    ref = pd.read_csv(INSTANCES.parent / "results" / "exact" / "seedcap.csv").set_index("instance")
+    name = "seedcap-s500-n25-i1"
+    inst = read_instance(INSTANCES / f"{name}.json")
+    row = ref.loc[name]
+    plan = (inst.tour_from_ids([int(v) for v in row["tour"].split()]),
+            np.array([int(v) for v in row["sigma"].split()]))  # fmt: skip
+    res = solve_labelling(inst, plan)
+    st = res.stats
+    assert st["status"] == "optimal" and st["upper_bound_source"] == "relaxation"
+    assert st["labels"] == 0 and st["peak_memory_mb"] == 0
+    assert st["upper_bound"] == global_upper_bound(inst).bound == int(row["restored"])
