@@ -469,7 +469,9 @@ def solve_labelling(
     else:
         data = _data(inst, threads)
         peak = need
-        if time.perf_counter() > deadline:
+        if best is not None and root_upper_bound(inst, data) <= best_units:
+            status = "optimal_root"  # milliseconds: the incumbent already meets the root bound
+        elif time.perf_counter() > deadline:
             status = "time_limit"
     pool = ThreadPoolExecutor(threads) if threads > 1 and data is not None else None
     try:
@@ -506,17 +508,22 @@ def solve_labelling(
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-    if status in ("optimal_relaxation", "infeasible_relaxation"):
-        status = status.split("_")[0]
+    if status in ("optimal_relaxation", "infeasible_relaxation", "optimal_root"):
+        status, stats["upper_bound_source"] = status.split("_")
         upper = None if best is None else best_units
         stats["target_proved_infeasible"] = None if best is None else best_units + 1
-        stats["upper_bound_source"] = "relaxation"
     elif status in ("optimal", "infeasible"):
         upper = target - 1 if best is not None else None
         stats["upper_bound_source"] = "proof"
     else:
         stats["target_proved_infeasible"] = None
         upper, stats["upper_bound_source"] = stopped_upper_bound(inst, data)
+        if best is not None and upper < best_units:
+            raise RuntimeError(f"labelling: bound {upper} below a feasible plan on {inst.name}")
+        if best is not None and upper == best_units:
+            # stopped, but the plan meets a proven bound: that is a proof after all
+            status, upper = "optimal", best_units
+            stats["target_proved_infeasible"] = best_units + 1
     lower = best_units if best is not None else None
     stats.update(
         labels=created,

@@ -129,3 +129,22 @@ def test_relaxation_proves_seedcap_n25_without_tables() -> None:
     assert st["status"] == "optimal" and st["upper_bound_source"] == "relaxation"
     assert st["labels"] == 0 and st["peak_memory_mb"] == 0
     assert st["upper_bound"] == global_upper_bound(inst).bound == int(row["restored"])
+
+
+def test_stopped_search_whose_plan_meets_the_bound_is_optimal() -> None:
+    """hard-s900-n30-i2 (17 restorable areas): once stopped, the bound equals the plan's 49."""
+    import pandas as pd
+
+    ref = pd.read_csv(INSTANCES.parent / "results" / "exact" / "hard.csv").set_index("instance")
+    name = "hard-s900-n30-i2"
+    inst = read_instance(INSTANCES / f"{name}.json")
+    row = ref.loc[name]
+    plan = (inst.tour_from_ids([int(v) for v in row["tour"].split()]),
+            np.array([int(v) for v in row["sigma"].split()]))  # fmt: skip
+    res = solve_labelling(inst, plan, time_limit=0.01)  # stops before the search starts
+    st = res.stats
+    assert st["labels"] == 0
+    assert st["status"] == "optimal" and st["gap"] == 0.0
+    assert st["upper_bound"] == st["lower_bound"] == int(row["restored"])
+    assert st["upper_bound_source"] in ("root", "relaxation")
+    assert st["target_proved_infeasible"] == st["upper_bound"] + 1
