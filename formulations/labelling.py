@@ -453,16 +453,14 @@ def solve_labelling(
     need = table_bytes(n)
     peak = 0  # what was held: nothing until the tables are built
     status = "optimal"
-    relaxed = None
-    if n > TABLE_MAX_AREAS or need > limit_bytes:
-        # the tables cost a minute or more here: first try the every-tour relaxation, which may
-        # already meet the incumbent (then the incumbent is optimal) or prove there is no plan
-        from grassland.formulations.relaxation import global_upper_bound
+    # first the every-tour relaxation (well under a second; the tables take up to a minute): it
+    # may already meet the incumbent (then the incumbent is optimal) or prove there is no plan
+    from grassland.formulations.relaxation import global_upper_bound
 
-        relaxed = global_upper_bound(inst)
-    if relaxed is not None and relaxed.status == "infeasible" and best is None:
+    relaxed = global_upper_bound(inst)
+    if relaxed.status == "infeasible" and best is None:
         status = "infeasible_relaxation"
-    elif relaxed is not None and relaxed.bound is not None and best_units >= relaxed.bound:
+    elif relaxed.bound is not None and best_units >= relaxed.bound:
         status = "optimal_relaxation"
     elif need > limit_bytes:
         status = "memory_limit"  # the tables alone would not fit: fail cleanly, with the bound
@@ -498,6 +496,9 @@ def solve_labelling(
                     if more is not None and more > best_units:
                         best, best_units = (res.tour, alloc.sigma), more
                 target = best_units + 1
+                if relaxed.bound is not None and best_units >= relaxed.bound:
+                    status = "optimal_relaxation"  # the new plan meets the relaxation
+                    break
                 continue
             if res.status == "proved":
                 stats["target_proved_infeasible"] = target
@@ -511,7 +512,7 @@ def solve_labelling(
     if status in ("optimal_relaxation", "infeasible_relaxation", "optimal_root"):
         status, stats["upper_bound_source"] = status.split("_")
         upper = None if best is None else best_units
-        stats["target_proved_infeasible"] = None if best is None else best_units + 1
+        stats["target_proved_infeasible"] = n if best is None else best_units + 1
     elif status in ("optimal", "infeasible"):
         upper = target - 1 if best is not None else None
         stats["upper_bound_source"] = "proof"
