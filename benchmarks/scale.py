@@ -260,6 +260,9 @@ def scale_runs(
     """
     rows = pd.read_csv(out_path).to_dict("records") if out_path.exists() else []
     done = {(r["instance"], r["algorithm"], int(r["seed"])) for r in rows}
+    warm = instance(groups[0][0])
+    for alg in algorithms:  # compile the numba kernels before anything is timed
+        run_one(warm, alg, 0, time_limit)
     for names in groups:
         for name in names:
             inst = instance(name)
@@ -303,6 +306,14 @@ def scale_table(runs: pd.DataFrame, exact_dir: Path) -> tuple[pd.DataFrame, pd.D
     """Per (N, algorithm): median wall and CPU seconds, mean gap to the bound and to the best."""
     ref = references_frame(exact_dir)
     df = runs.join(ref, on="instance")
+    # instances without a reference row (N = 50, 100): the every-tour relaxation bound
+    from grassland.formulations.relaxation import global_upper_bound
+
+    missing = df.loc[df["upper_bound"].isna(), "instance"].unique()
+    relax = {name: global_upper_bound(instance(name)).bound for name in missing}
+    df["bound_source"] = np.where(df["upper_bound"].isna(), "relaxation", "reference")
+    df["upper_bound"] = df["upper_bound"].fillna(df["instance"].map(relax))
+    df["proven"] = df["proven"].fillna(False).astype(bool)
     best_run = df.groupby("instance")["restored"].max()
     df["best_known"] = np.fmax(df["instance"].map(best_run), df["ref_restored"].fillna(0))
     df["gap_bound_pct"] = 100 * (df["upper_bound"] - df["restored"]) / df["upper_bound"]
@@ -318,11 +329,14 @@ def scale_table(runs: pd.DataFrame, exact_dir: Path) -> tuple[pd.DataFrame, pd.D
             mean_gap_bound_pct=("gap_bound_pct", "mean"),
             mean_gap_best_pct=("gap_best_pct", "mean"),
             worst_gap_best_pct=("gap_best_pct", "max"),
+            stopped=("stopped", "mean"),
         )
         .reset_index()
     )
     fits = []
     for alg, part in table.groupby("algorithm"):
+        # only sizes where no run hit the cap, and above the timer's resolution
+        part = part[(part["stopped"] == 0) & (part["median_cpu_s"] >= 0.005)]
         big = part[part["n"] >= 15]
         fits.append({
             "algorithm": alg,
@@ -330,32 +344,65 @@ def scale_table(runs: pd.DataFrame, exact_dir: Path) -> tuple[pd.DataFrame, pd.D
                                          part["median_cpu_s"].to_numpy(float)),
             "exponent_n15_up": fit_exponent(big["n"].to_numpy(float),
                                             big["median_cpu_s"].to_numpy(float)),
+            "sizes_fitted": " ".join(str(int(v)) for v in part["n"]),
         })  # fmt: skip
     return table, pd.DataFrame(fits)
 
 
-#: A method is "useful" at N while its median run stays within this many CPU seconds and its mean
-#: gap to the best plan known within this many percent (docs/families.md explains the choice).
-USEFUL_CPU_S = 60.0
+#: A method is "useful" at N while its mean gap to the best plan known stays within this many
+#: percent; separately, the table says up to which N its runs finish their own default budget
+#: before the wall-clock cap ``TIME_LIMIT_S`` (docs/families.md explains the choice).
 USEFUL_GAP_PCT = 2.0
 
 
 def useful_up_to(table: pd.DataFrame) -> dict[str, str]:
-    """Per algorithm: the largest measured N up to which every size met both usefulness bars."""
+    """Per algorithm: the largest measured N up to which every size met the quality bar, and the
+    largest N up to which no run was stopped by the cap."""
     out = {}
     for alg, part in table.sort_values("n").groupby("algorithm"):
-        last, why = None, "met both bars at every measured N"
+        quality, why = None, "within the bar at every measured N"
         for r in part.itertuples():
-            slow = r.median_cpu_s > USEFUL_CPU_S
-            weak = r.mean_gap_best_pct > USEFUL_GAP_PCT
-            if slow or weak:
-                why = (f"at N = {r.n}: " + ", ".join(
-                    ([f"median {r.median_cpu_s:.1f} CPU s"] if slow else [])
-                    + ([f"mean gap to best known {r.mean_gap_best_pct:.2f} %"] if weak else [])))
+            if r.mean_gap_best_pct > USEFUL_GAP_PCT:
+                why = f"at N = {r.n} its mean gap to the best known is {r.mean_gap_best_pct:.2f} %"
                 break
-            last = r.n
-        out[alg] = f"N <= {last}" if last is not None else "never", why
-    return {k: f"{v[0]} ({v[1]})" for k, v in out.items()}
+            quality = r.n
+        finishes = None
+        for r in part.itertuples():
+            if r.stopped > 0:
+                break
+            finishes = r.n
+        q = f"up to N = {quality}" if quality is not None else "at no measured N"
+        f = f"up to N = {finishes}" if finishes is not None else "at no measured N"
+        out[alg] = (f"mean gap to the best known <= {USEFUL_GAP_PCT:g} % {q} ({why}); every "
+                    f"run finishes its default budget within {TIME_LIMIT_S:g} s {f}")
+    return out
+
+
+def per_instance(runs: pd.DataFrame, exact_dir: Path) -> pd.DataFrame:
+    """One row per instance: each algorithm's units (seed 1), the best known and the bound."""
+    ref = references_frame(exact_dir)
+    first = runs.sort_values("seed").drop_duplicates(["instance", "algorithm"])
+    wide = first.pivot(index="instance", columns="algorithm", values="restored")
+    order = runs.drop_duplicates("instance").set_index("instance")["n"]
+    wide.insert(0, "n", order.reindex(wide.index))
+    rows = []
+    for name in wide.index:
+        if name in ref.index:
+            bound, proven = ref.loc[name, "upper_bound"], bool(ref.loc[name, "proven"])
+            best_ref = ref.loc[name, "ref_restored"]
+        else:
+            from grassland.formulations.relaxation import global_upper_bound
+
+            bound, proven, best_ref = global_upper_bound(instance(name)).bound, False, np.nan
+        best = np.nanmax([wide.loc[name].drop("n").max(), best_ref])
+        rows.append({"instance": name, "best_known": best, "upper_bound": bound,
+                     "bound": "proven" if proven else "bound"})  # fmt: skip
+    extra = pd.DataFrame(rows).set_index("instance")
+    out = wide.join(extra).reset_index().sort_values(["n", "instance"])
+    for col in out.columns:
+        if col not in ("instance", "bound"):
+            out[col] = pd.to_numeric(out[col]).astype("Int64")
+    return out
 
 
 def write_table(runs_path: Path, exact_dir: Path, out_dir: Path) -> pd.DataFrame:
@@ -396,20 +443,32 @@ def write_table(runs_path: Path, exact_dir: Path, out_dir: Path) -> pd.DataFrame
         "",
         "## Run-time growth",
         "",
-        "Least-squares slope of log(median CPU s) against log(N) (run time ~ N^slope), over all "
-        "sizes and over N >= 15.",
+        "Least-squares slope of log(median CPU s) against log(N) (run time ~ N^slope), over the "
+        "sizes where no run hit the cap and the median is at least 5 ms (`sizes_fitted`), and "
+        "over those with N >= 15.",
         "",
         fits.round(2).to_markdown(index=False),
         "",
         "## Where each method stops being useful",
         "",
-        f"Useful at N: median run <= {USEFUL_CPU_S:g} CPU s and mean gap to the best plan known "
-        f"<= {USEFUL_GAP_PCT:g} %.",
+        f"Quality bar: mean gap to the best plan known <= {USEFUL_GAP_PCT:g} %. Time: every run "
+        f"capped at {TIME_LIMIT_S:g} s of wall clock; a run that reaches the cap is `stopped` "
+        "(its default budget was not spent).",
         "",
     ]
     for alg, verdict in useful_up_to(table).items():
         md.append(f"- `{alg}`: {verdict}")
-    md.append("")
+    md += [
+        "",
+        "## Per instance",
+        "",
+        "Restored units per run (seed 1), the best plan known and the upper bound (`proven`: "
+        "the optimum of `results/exact/`; `bound`: the exact solver's bound there, or the "
+        "every-tour relaxation where no reference row exists).",
+        "",
+        per_instance(runs, exact_dir).to_markdown(index=False),
+        "",
+    ]
     atomic_write_text(out_dir / "scale.md", "\n".join(md))
     return table
 
