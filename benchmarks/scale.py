@@ -422,7 +422,9 @@ def write_table(runs_path: Path, exact_dir: Path, out_dir: Path) -> pd.DataFrame
         "of each size; N <= 20 the paper generator's shipped sets, N >= 25 the `uniform` family), "
         "one process, `nice 10`, on the shared 2-core machine"
         + (f" (1-minute load average {loads['min']:.1f}-{loads['max']:.1f} during the runs)"
-           if loads is not None else "") + ".",
+           if loads is not None else "") + f". Every run is capped at {TIME_LIMIT_S:g} s of "
+        "wall clock; `scale_runs.csv` has each run's wall and CPU seconds and whether it reached "
+        "the cap (`stopped`).",
         "Written by `python -m benchmarks.scale table` from `scale_runs.csv`.",
         "",
         "## Median CPU seconds per run",
@@ -431,9 +433,10 @@ def write_table(runs_path: Path, exact_dir: Path, out_dir: Path) -> pd.DataFrame
         "",
         "## Mean gap to the best upper bound (%)",
         "",
-        "The bound is the proven optimum where `results/exact/` has one (all N <= 20; the proven "
-        "N = 25 instances), otherwise the exact solver's bound, so at N >= 30 this gap mixes the "
-        "method's shortfall with the bound's looseness.",
+        "The bound is the proven optimum where `results/exact/` has one (here every instance "
+        "with N <= 20), otherwise the exact solver's bound (`results/exact/uniform.csv`) or the "
+        "every-tour relaxation, so from N = 25 on this gap mixes the method's shortfall with the "
+        "bound's looseness; the next table compares with the best plan known instead.",
         "",
         wide_b.round(2).to_markdown(),
         "",

@@ -47,9 +47,7 @@ def test_relaxation_never_below_a_proven_optimum(name: str) -> None:
         assert bound.bound is not None and bound.bound >= optimum, (inst_name, bound, optimum)
 
 
-@pytest.mark.parametrize(
-    "name", [f for f in REFERENCE_FILES if f.startswith("n") or f in ("paper.csv",)]
-)
+@pytest.mark.parametrize("name", [f for f in REFERENCE_FILES if f.startswith("n")])
 def test_root_bound_never_below_a_proven_optimum(name: str) -> None:
     for inst_name, optimum in proven(name):
         inst = read_instance(INSTANCES / f"{inst_name}.json")
@@ -57,10 +55,9 @@ def test_root_bound_never_below_a_proven_optimum(name: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [f for f in REFERENCE_FILES if not f.startswith("n")
-                                  and f != "paper.csv"])  # fmt: skip
+@pytest.mark.parametrize("name", [f for f in REFERENCE_FILES if not f.startswith("n")])
 def test_root_bound_never_below_a_proven_optimum_large(name: str) -> None:
-    """N >= 20: the tables take 5-60 s per instance."""
+    """N >= 15 (every reference up to the labelling's 21 areas with tables): 1-20 s each."""
     for inst_name, optimum in proven(name):
         inst = read_instance(INSTANCES / f"{inst_name}.json")
         if inst.n <= 21:
