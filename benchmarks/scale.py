@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from grassland.app.records import RunRecord
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import FAMILY_SETS, SCENARIOS, generate_set
 from grassland.core.instance import Instance, read_instance
@@ -58,11 +59,6 @@ STOCHASTIC = ("chapbilm", "chails")
 #: Wall-clock cap per heuristic run (keeps the bench to a few CPU minutes): coop-dp's full
 #: neighbourhood (O(N^2) moves, each scored by an allocation) runs for many minutes at N = 50.
 TIME_LIMIT_S = 30.0
-COLUMNS = [
-    "instance", "status", "restored", "upper_bound", "gap", "seconds", "cpu_s", "tour", "sigma",
-    "passes", "target_proved_infeasible", "labels", "labels_kept", "bound", "peak_memory_mb",
-    "incumbent", "incumbent_source", "incumbent_seconds", "threads", "max_rss_mb",
-]  # fmt: skip
 
 
 def load() -> str:
@@ -105,62 +101,29 @@ def incumbent_for(
 
 def prove(
     inst: Instance, time_limit: float, threads: int, memory_limit_gb: float
-) -> dict[str, Any]:
-    """``exact`` (method ``auto``) on ``inst`` with the coop-dp warm start; one reference row."""
+) -> RunRecord:
+    """``exact`` (method ``auto``) on ``inst`` with the coop-dp warm start; its reference record
+    (the run record of every ``results/exact/*.csv``, re-scored by the core evaluator)."""
     from grassland.formulations import exact
+
+    from grassland.app.campaign import software_versions
+    from grassland.app.exact_set import reference_record
 
     plan, source, t_inc = incumbent_for(inst)
     cpu0 = time.process_time()
     res = exact.solve(
         inst, time_limit=time_limit, incumbent_plan=plan, incumbent_source=source,
-        threads=threads, memory_limit_gb=memory_limit_gb,
+        incumbent_s=t_inc, threads=threads, memory_limit_gb=memory_limit_gb,
     )  # fmt: skip
     cpu = time.process_time() - cpu0
-    st = res.stats
-    restored = None
     if res.tour is not None and res.sigma is not None:
         ev = evaluate(inst, res.tour, res.sigma)
         assert ev.feasible, ev.violations  # the solvers re-score; this is the bench's own check
-        restored = ev.restored
-    return {
-        "instance": inst.name,
-        "status": st["status"],
-        "restored": restored,
-        "upper_bound": st.get("upper_bound"),
-        "gap": st.get("gap"),
-        "seconds": round(res.runtime_s, 3),
-        "cpu_s": st.get("cpu_s", round(cpu, 3)),
-        "tour": "" if res.tour is None else " ".join(map(str, inst.tour_to_ids(res.tour))),
-        "sigma": "" if res.sigma is None else " ".join(map(str, map(int, res.sigma))),
-        "passes": st.get("rounds", st.get("passes")),
-        "target_proved_infeasible": st.get("target_proved_infeasible"),
-        "labels": st.get("labels"),
-        "labels_kept": st.get("labels_kept"),
-        "bound": st.get("bound", st["method"]) if st.get("upper_bound_source") in (
-            None, "proof") else st["upper_bound_source"],
-        "peak_memory_mb": st.get("peak_memory_mb"),
-        "incumbent": None if plan is None else int(plan[1].sum()),
-        "incumbent_source": source,
-        "incumbent_seconds": round(t_inc, 3),
-        "threads": threads,
-        "max_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
-    }
-
-
-def solu_text(df: pd.DataFrame) -> str:
-    """MIPLIB-style ``.solu`` lines: ``=opt=``, ``=inf=``, or ``=best=`` and ``=bestdual=``."""
-    lines = []
-    for row in df.itertuples():
-        if row.status == "optimal":
-            lines.append(f"=opt= {row.instance} {int(row.restored)}")
-        elif row.status == "infeasible":
-            lines.append(f"=inf= {row.instance}")
-        else:
-            if pd.notna(row.restored):
-                lines.append(f"=best= {row.instance} {int(row.restored)}")
-            if pd.notna(row.upper_bound):
-                lines.append(f"=bestdual= {row.instance} {int(row.upper_bound)}")
-    return "\n".join(lines) + "\n"
+    res.stats.setdefault("cpu_s", round(cpu, 3))
+    res.stats["max_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    params = {"threads": threads, "method": "auto", "incumbent": source,
+              "memory_limit_gb": memory_limit_gb, "time_limit": time_limit}  # fmt: skip
+    return reference_record(inst, res, params, versions=software_versions())
 
 
 def references(
@@ -171,18 +134,21 @@ def references(
     memory_limit_gb: float,
     sizes: tuple[int, ...] | None = None,
     names: tuple[str, ...] | None = None,
-) -> pd.DataFrame:
-    """Prove (or bound) the instances of a family set; merge them into ``<set>.csv``/``.solu``.
+) -> list[RunRecord]:
+    """Prove (or bound) the instances of a family set; merge them into ``<set>.csv``/``.md``/
+    ``.solu`` (written after every instance).
 
-    Each instance runs in its own process (``python -m benchmarks.scale prove NAME``). Rows
-    already in the file for other instances are kept; a re-run replaces an instance's row.
+    Each instance runs in its own process (``python -m benchmarks.scale prove NAME``), so that
+    ``max_rss_mb`` is the instance's own. Records already in the file for other instances are
+    kept; a re-run replaces an instance's record.
     """
+    from grassland.app.exact_set import read_references, write_reference_file
+
     path = exact_dir / f"{set_name}.csv"
-    old = pd.read_csv(path) if path.exists() else pd.DataFrame(columns=COLUMNS)
+    records = read_references(path) if path.exists() else []
     insts = set_instances(set_name, sizes)
     if names:
         insts = [i for i in insts if i.name in names]
-    rows = old.to_dict("records")
     for inst in insts:
         cmd = [sys.executable, "-m", "benchmarks.scale", "prove", inst.name,
                "--time-limit", str(time_limit), "--threads", str(threads),
@@ -191,22 +157,18 @@ def references(
         out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
         if out.returncode != 0:
             raise RuntimeError(f"prove {inst.name} failed:\n{out.stderr[-2000:]}")
-        row = json.loads(out.stdout.strip().splitlines()[-1])
-        rows = [r for r in rows if r["instance"] != inst.name] + [row]
+        rec = RunRecord.from_row(json.loads(out.stdout.strip().splitlines()[-1]))
+        records = [r for r in records if r.instance != inst.name] + [rec]
+        st = rec.stats or {}
         print(
-            f"  {row['status']} {row['restored']}/{row['upper_bound']} in {row['seconds']:.1f} s "
-            f"(cpu {row['cpu_s']}), labels {row['labels']}, rss {row['max_rss_mb']} MB",
+            f"  {rec.exact_status} {rec.restored}/{rec.upper_bound} in {rec.runtime_s:.1f} s "
+            f"(cpu {st.get('cpu_s')}), labels {st.get('labels')}, rss {st.get('max_rss_mb')} MB",
             flush=True,
         )
-        df = pd.DataFrame(rows, columns=COLUMNS)
-        df = df.sort_values("instance", key=lambda c: c.map(_order)).reset_index(drop=True)
-        for col in ("restored", "upper_bound", "passes", "target_proved_infeasible", "labels",
-                    "labels_kept", "incumbent", "threads"):  # fmt: skip
-            df[col] = pd.to_numeric(df[col]).astype("Int64")
+        records.sort(key=lambda r: _order(r.instance))
         exact_dir.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(path, df.to_csv(index=False))
-        atomic_write_text(exact_dir / f"{set_name}.solu", solu_text(df))
-    return pd.read_csv(path)
+        write_reference_file(records, exact_dir, set_name, f"Exact references: set {set_name}")
+    return records
 
 
 def _order(name: str) -> tuple[Any, ...]:
@@ -281,13 +243,14 @@ def scale_runs(
 
 def references_frame(exact_dir: Path) -> pd.DataFrame:
     """Best upper bound and best reference plan per instance, from every ``exact_dir/*.csv``."""
-    frames = []
-    for path in sorted(exact_dir.glob("*.csv")):
-        df = pd.read_csv(path)
-        if {"instance", "status", "restored", "upper_bound"} <= set(df.columns):
-            frames.append(df[["instance", "status", "restored", "upper_bound"]])
-    ref = pd.concat(frames, ignore_index=True)
-    ref["proven"] = ref["status"] == "optimal"
+    from grassland.app.exact_set import read_references
+
+    rows = [
+        {"instance": r.instance, "restored": r.restored if r.feasible else None,
+         "upper_bound": r.upper_bound, "proven": r.exact_status == "optimal"}
+        for path in sorted(exact_dir.glob("*.csv")) for r in read_references(path)
+    ]  # fmt: skip
+    ref = pd.DataFrame(rows, columns=["instance", "restored", "upper_bound", "proven"])
     return ref.groupby("instance").agg(
         upper_bound=("upper_bound", "min"), ref_restored=("restored", "max"),
         proven=("proven", "max"),
@@ -519,8 +482,8 @@ def select(out_path: Path, families: tuple[str, ...], n: int, seeds: tuple[int, 
                         best = (r["restored"], plan)
                 cpu0 = time.process_time()
                 lab = solve_labelling(inst, best[1], time_limit=time_limit)
-                row["optimum"] = lab.stats["upper_bound"]
-                row["status"] = lab.stats["status"]
+                row["optimum"] = lab.exact.upper_bound
+                row["status"] = lab.exact.status
                 row["labelling_cpu_s"] = round(time.process_time() - cpu0, 3)
                 rows.append(row)
                 print(row, flush=True)
@@ -568,8 +531,8 @@ def main(argv: list[str] | None = None) -> int:
             None if args.names is None else tuple(args.names.split(",")),
         )  # fmt: skip
     elif args.cmd == "prove":
-        row = prove(instance(args.name), args.time_limit, args.threads, args.memory_limit_gb)
-        print(json.dumps(row, default=lambda v: v.item() if hasattr(v, "item") else str(v)))
+        rec = prove(instance(args.name), args.time_limit, args.threads, args.memory_limit_gb)
+        print(json.dumps(rec.to_row()))
     elif args.cmd == "runs":
         groups = tuple(
             g for g in SCALE if int(g[0].split("-n")[1].split("-")[0]) <= args.max_n

@@ -11,6 +11,7 @@ from grassland.app import solu
 from grassland.app.cli import main
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
+from grassland.core.generator import FAMILY_SETS
 from grassland.core.instance import read_instance
 from grassland.core.solution import read_plan
 from tests.conftest import INSTANCES, ROOT
@@ -19,6 +20,9 @@ jsonschema = pytest.importorskip("jsonschema")
 SCHEMAS = ROOT / "schemas"
 EXACT = ROOT / "results" / "exact"
 SHIPPED = sorted(INSTANCES.glob("*.json"))
+#: 240 files of the paper generator's sets (paper, small, large) and the family sets (issue 14).
+N_SHIPPED = 240 + sum(len(sides) * len(seeds) for blocks in FAMILY_SETS.values()
+                      for _, sides, seeds in blocks)  # fmt: skip
 
 
 def _validator(name: str):
@@ -29,7 +33,7 @@ def _validator(name: str):
 
 def test_every_shipped_instance_validates_against_the_schema():
     v = _validator("instance")
-    assert len(SHIPPED) == 240
+    assert len(SHIPPED) == N_SHIPPED
     for path in SHIPPED:
         errors = list(v.iter_errors(json.loads(path.read_text())))
         assert not errors, f"{path.name}: {errors[0].message}"
@@ -38,7 +42,7 @@ def test_every_shipped_instance_validates_against_the_schema():
 def test_every_shipped_solution_validates_against_the_schema():
     v = _validator("solution")
     files = sorted((EXACT / "solutions").glob("*.json"))
-    assert len(files) == 240
+    assert len(files) == N_SHIPPED
     for path in files:
         errors = list(v.iter_errors(json.loads(path.read_text())))
         assert not errors, f"{path.name}: {errors[0].message}"

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from grassland.formulations.enumeration import brute_force
 from grassland.formulations.exact import solve
 from grassland.formulations.labelling import solve_labelling, table_bytes
 from grassland.formulations.relaxation import global_upper_bound
@@ -20,7 +21,6 @@ from grassland.core.evaluator import evaluate
 from grassland.core.families import FAMILIES, generate_family
 from grassland.core.instance import read_instance, write_instance
 from tests.conftest import INSTANCES
-from tests.oracle import brute_force
 
 SIDES = (500, 700, 900, 1000)
 
@@ -38,8 +38,8 @@ def test_labelling_equals_brute_force_at_n6(family: str) -> None:
             inst = generate_family(family, side, 6, 9001 + k)
         oracle = brute_force(inst)
         lab = solve_labelling(inst, None)
-        assert lab.stats["status"] == "optimal"
-        assert lab.stats["upper_bound"] == oracle.restored, inst.name
+        assert lab.exact.status == "optimal"
+        assert lab.exact.upper_bound == oracle.restored, inst.name
         assert evaluate(inst, lab.tour, lab.sigma).restored == oracle.restored
         assert global_upper_bound(inst).bound >= oracle.restored
 
@@ -49,11 +49,11 @@ def test_labelling_equals_the_milp_at_n8(family: str) -> None:
     inst = generate_family(family, 800, _areas(family, 8), 9101)
     lab = solve(inst, method="labelling")
     milp = solve(inst, method="milp")
-    assert lab.stats["status"] == milp.stats["status"] == "optimal", inst.name
-    assert lab.stats["upper_bound"] == milp.stats["upper_bound"]
+    assert lab.exact.status == milp.exact.status == "optimal", inst.name
+    assert lab.exact.upper_bound == milp.exact.upper_bound
     for res in (lab, milp):
-        assert evaluate(inst, res.tour, res.sigma).restored == lab.stats["upper_bound"]
-    assert global_upper_bound(inst).bound >= lab.stats["upper_bound"]
+        assert evaluate(inst, res.tour, res.sigma).restored == lab.exact.upper_bound
+    assert global_upper_bound(inst).bound >= lab.exact.upper_bound
 
 
 def test_memory_guard_inside_the_search_keeps_a_valid_bound() -> None:
@@ -62,11 +62,11 @@ def test_memory_guard_inside_the_search_keeps_a_valid_bound() -> None:
     full = solve_labelling(inst, None)
     limit_gb = (table_bytes(inst.n) + 20_000) / 2**30
     res = solve_labelling(inst, None, memory_limit_gb=limit_gb)
-    st = res.stats
-    assert st["status"] == "memory_limit"
+    st, ex = res.stats, res.exact
+    assert ex.status == "memory_limit"
     assert st["upper_bound_source"] in ("root", "relaxation")
-    optimum = full.stats["upper_bound"]
-    assert st["lower_bound"] <= optimum <= st["upper_bound"]
+    optimum = full.exact.upper_bound
+    assert ex.lower_bound <= optimum <= ex.upper_bound
     assert evaluate(inst, res.tour, res.sigma).feasible
 
 
@@ -74,10 +74,10 @@ def test_tables_that_cannot_fit_fail_cleanly_with_the_relaxation_bound() -> None
     inst = generate_family("uniform", 600, 10, 9301)
     full = solve_labelling(inst, None)
     res = solve_labelling(inst, None, memory_limit_gb=1e-6)
-    st = res.stats
-    assert st["status"] == "memory_limit" and st["upper_bound_source"] == "relaxation"
+    st, ex = res.stats, res.exact
+    assert ex.status == "memory_limit" and st["upper_bound_source"] == "relaxation"
     assert st["labels"] == 0 and st["rounds"] == 0
-    assert st["lower_bound"] <= full.stats["upper_bound"] <= st["upper_bound"]
+    assert ex.lower_bound <= full.exact.upper_bound <= ex.upper_bound
 
 
 def test_stopped_milp_reports_the_tighter_bound() -> None:
@@ -85,12 +85,12 @@ def test_stopped_milp_reports_the_tighter_bound() -> None:
     start = solve_labelling(inst, None, time_limit=0.01)  # its incumbent: a start for the MILP
     plan = (np.asarray(start.tour), np.asarray(start.sigma))
     res = solve(inst, method="milp", time_limit=2.0, incumbent_plan=plan)
-    st = res.stats
-    assert st["status"] == "time_limit"
+    st, ex = res.stats, res.exact
+    assert ex.status == "time_limit"
     assert st["upper_bound_source"] in ("milp", "relaxation")
-    assert st["upper_bound"] >= 31
+    assert ex.upper_bound >= 31
     restored = evaluate(inst, res.tour, res.sigma).restored
-    assert st["gap"] == pytest.approx((st["upper_bound"] - restored) / st["upper_bound"])
+    assert ex.gap == pytest.approx((ex.upper_bound - restored) / ex.upper_bound)
 
 
 def test_cli_exact_stopped_by_its_time_limit_writes_plan_bound_and_gap(
@@ -125,10 +125,10 @@ def test_relaxation_proves_seedcap_n25_without_tables() -> None:
     plan = (inst.tour_from_ids([int(v) for v in row["tour"].split()]),
             np.array([int(v) for v in row["sigma"].split()]))  # fmt: skip
     res = solve_labelling(inst, plan)
-    st = res.stats
-    assert st["status"] == "optimal" and st["upper_bound_source"] == "relaxation"
+    st, ex = res.stats, res.exact
+    assert ex.status == "optimal" and st["upper_bound_source"] == "relaxation"
     assert st["labels"] == 0 and st["peak_memory_mb"] == 0
-    assert st["upper_bound"] == global_upper_bound(inst).bound == int(row["restored"])
+    assert ex.upper_bound == global_upper_bound(inst).bound == int(row["restored"])
 
 
 def test_stopped_search_whose_plan_meets_the_bound_is_optimal() -> None:
@@ -142,9 +142,9 @@ def test_stopped_search_whose_plan_meets_the_bound_is_optimal() -> None:
     plan = (inst.tour_from_ids([int(v) for v in row["tour"].split()]),
             np.array([int(v) for v in row["sigma"].split()]))  # fmt: skip
     res = solve_labelling(inst, plan, time_limit=0.01)  # stops before the search starts
-    st = res.stats
+    st, ex = res.stats, res.exact
     assert st["labels"] == 0
-    assert st["status"] == "optimal" and st["gap"] == 0.0
-    assert st["upper_bound"] == st["lower_bound"] == int(row["restored"])
+    assert ex.status == "optimal" and ex.gap == 0.0
+    assert ex.upper_bound == ex.lower_bound == int(row["restored"])
     assert st["upper_bound_source"] in ("root", "relaxation")
-    assert st["target_proved_infeasible"] == st["upper_bound"] + 1
+    assert st["target_proved_infeasible"] == ex.upper_bound + 1

@@ -78,7 +78,7 @@ def family_gate_instances() -> tuple[list, pd.DataFrame]:
     """The family gate's instances (those with an ``optimal`` reference) and their references."""
     family, n = FAMILY_GATE
     files = sorted((ROOT / "instances").glob(f"{family}-s*-n{n}-i*.json"))
-    refs = reports.load_references(ROOT / "results" / "exact", [f.stem for f in files])
+    refs = report_load.load_references(ROOT / "results" / "exact", [f.stem for f in files])
     refs = refs[refs["status"] == "optimal"]
     return [read_instance(f) for f in files if f.stem in refs.index], refs
 
