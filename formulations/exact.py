@@ -121,8 +121,15 @@ def solve(
         result.runtime_s = time.perf_counter() - start
         return result
 
+    from grassland.formulations.relaxation import global_upper_bound
     from grassland.formulations.solve import SolverError, solve_milp
 
+    # The every-tour relaxation before the MILP (0.1-0.8 s up to N = 100, measured), inside the
+    # run's limit: a stopped MILP then reports the tighter bound without overrunning its limit.
+    t_relax = time.perf_counter()
+    relax = global_upper_bound(inst).bound
+    if left is not None:
+        left = max(left - (time.perf_counter() - t_relax), 0.01)
     try:
         out = solve_milp(
             inst,
@@ -145,7 +152,9 @@ def solve(
     if status not in ("optimal", "infeasible"):
         # stopped unproved: the MILP's dual bound is weak beyond N = 10; the every-tour convex
         # relaxation is valid at any N, so report the tighter of the two
-        upper, source = _tighter_bound(inst, out.exact.upper_bound, "milp")
+        upper, source = out.exact.upper_bound, "milp"
+        if relax is not None and (upper is None or relax < upper):
+            upper, source = relax, "relaxation"
         if out.tour is not None and upper == out.restored:
             status = "optimal"  # the plan meets a proven bound: that is a proof
     stats = {
@@ -166,13 +175,3 @@ def solve(
         stats=stats,
         exact=ExactStats(status, upper, out.exact.lower_bound, "milp"),
     )
-
-
-def _tighter_bound(inst: Instance, upper: int | None, source: str) -> tuple[int | None, str]:
-    """The tighter of ``upper`` (from ``source``) and the every-tour relaxation bound."""
-    from grassland.formulations.relaxation import global_upper_bound
-
-    relax = global_upper_bound(inst).bound
-    if relax is not None and (upper is None or relax < upper):
-        return relax, "relaxation"
-    return upper, source

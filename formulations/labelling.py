@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from grassland.core import budget
 from grassland.core.allocation import exact_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
@@ -408,7 +409,8 @@ def solve_labelling(
     memory_limit_gb
         Stop with ``memory_limit`` when the tables and stored labels would need more (checked
         before the tables are built and after every chunk of a stage). The default, 6 GB of
-        estimated data, keeps the whole process under 8 GB.
+        estimated data, keeps the whole process under 8 GB. The run's memory limit
+        (``--memory-limit``, :mod:`grassland.core.budget`) lowers it when it is smaller.
 
     Returns
     -------
@@ -446,7 +448,13 @@ def solve_labelling(
             best, best_units = (tour, sigma), units
     stats["incumbent_restored"] = best_units if best is not None else None
     stats["incumbent_rejected"] = rejected
+    # One meaning for both guards: the run's memory limit (``--memory-limit``, the guarded
+    # child's hard limit, seen here as the budget scope) caps this soft one, so the search stops
+    # cleanly with its bound before the hard limit would end the run without one.
     limit_bytes = memory_limit_gb * 2**30
+    run_budget = budget.memory_budget()
+    if run_budget is not None:
+        limit_bytes = min(limit_bytes, run_budget)
     data: _Data | None = None
     target = max(best_units + 1, n)
     created = kept = rounds = 0

@@ -33,9 +33,18 @@ REFERENCE_FILES = sorted(p.name for p in EXACT.glob("*.csv"))
 
 
 def proven(name: str) -> list[tuple[str, int]]:
+    """The proven optima of one reference file (the run record: ``exact_status``)."""
     df = pd.read_csv(EXACT / name)
-    df = df[df["status"] == "optimal"]
+    df = df[df["exact_status"] == "optimal"]
     return [(r.instance, int(r.restored)) for r in df.itertuples()]
+
+
+def test_the_bound_tests_see_every_proven_reference() -> None:
+    """Guards the tests below against an empty read: every shipped proof is in them."""
+    counts = {name: len(proven(name)) for name in REFERENCE_FILES}
+    assert sum(counts.values()) >= 300, counts
+    for family in ("seedcap", "centre", "cluster", "hard"):
+        assert counts[f"{family}.csv"] >= 12, counts
 
 
 @pytest.mark.parametrize("name", REFERENCE_FILES)

@@ -122,8 +122,8 @@ def test_relaxation_proves_seedcap_n25_without_tables() -> None:
     name = "seedcap-s500-n25-i1"
     inst = read_instance(INSTANCES / f"{name}.json")
     row = ref.loc[name]
-    plan = (inst.tour_from_ids([int(v) for v in row["tour"].split()]),
-            np.array([int(v) for v in row["sigma"].split()]))  # fmt: skip
+    plan = (inst.tour_from_ids(json.loads(row["tour"])),
+            np.array(json.loads(row["sigma"])))  # fmt: skip
     res = solve_labelling(inst, plan)
     st, ex = res.stats, res.exact
     assert ex.status == "optimal" and st["upper_bound_source"] == "relaxation"
@@ -139,8 +139,8 @@ def test_stopped_search_whose_plan_meets_the_bound_is_optimal() -> None:
     name = "hard-s900-n30-i2"
     inst = read_instance(INSTANCES / f"{name}.json")
     row = ref.loc[name]
-    plan = (inst.tour_from_ids([int(v) for v in row["tour"].split()]),
-            np.array([int(v) for v in row["sigma"].split()]))  # fmt: skip
+    plan = (inst.tour_from_ids(json.loads(row["tour"])),
+            np.array(json.loads(row["sigma"])))  # fmt: skip
     res = solve_labelling(inst, plan, time_limit=0.01)  # stops before the search starts
     st, ex = res.stats, res.exact
     assert st["labels"] == 0

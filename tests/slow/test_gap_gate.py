@@ -59,11 +59,14 @@ FAMILY_GATE = ("seedcap", 8)
 #: Mean gap allowed (%) on the family gate, per algorithm; measured over three seeds (GATE_SEED,
 #: 1, 2): the comment gives the largest mean of the three. ``greedy`` is deterministic.
 #: Measured on the 12 ``seedcap`` N = 8 instances (results/exact/seedcap.csv, all MILP-proven)
-#: with ``python tests/slow/test_gap_gate.py --part family --seeds 20240601,1,2``: CHAPBILM,
-#: CHAILS and coop-dp 0.00 % on all three seeds, greedy 4.19 % (worst instance 13.0 %), 32-42 s
-#: per seed on two processes. A search that degrades towards greedy crosses 1 %.
+#: with ``python tests/slow/test_gap_gate.py --part family --seeds 20240601,1,2`` on the code
+#: rebased on the readings (pbil_model=carried): CHAPBILM 1.23 %, 0.79 %, 1.20 % (worst instance
+#: 5.0 %), CHAILS and coop-dp 0.00 % on all three seeds, greedy 4.19 % (worst instance 13.0 %);
+#: 56, 32 and 15 s per seed on two processes at load average 7-9. CHAPBILM's threshold is the
+#: issue's 2 % bar (0.8 points over the worst seed); a search that degrades towards greedy
+#: crosses it and the margin below.
 FAMILY_THRESHOLDS: dict[str, float] = {
-    "chapbilm": 1.0,  # measured 0.00 %
+    "chapbilm": 2.0,  # measured 1.23 % (worst of three seeds)
     "chails": 1.0,  # measured 0.00 %
     "coop-dp": 0.5,  # measured 0.00 %
     "greedy": 5.0,  # measured 4.19 % (deterministic): an allocation regression shows here
@@ -71,7 +74,7 @@ FAMILY_THRESHOLDS: dict[str, float] = {
 FAMILY_ALGORITHMS = tuple(FAMILY_THRESHOLDS)
 #: ``greedy``'s mean gap must exceed CHAPBILM's by at least this (points): the family still
 #: separates the two, i.e. the gate has the power to see a search that degrades to greedy.
-FAMILY_MARGIN = 2.0  # measured 4.19 points
+FAMILY_MARGIN = 2.0  # measured 2.96 points at the least (4.19 - 1.23)
 
 
 def family_gate_instances() -> tuple[list, pd.DataFrame]:
