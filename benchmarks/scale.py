@@ -86,21 +86,23 @@ def set_instances(set_name: str, sizes: tuple[int, ...] | None = None) -> list[I
 
 
 def incumbent_for(
-    inst: Instance, time_limit: float = 60.0
+    inst: Instance, time_limit: float = 60.0, method: str = "coop-dp"
 ) -> tuple[tuple[np.ndarray, np.ndarray] | None, str, float]:
-    """The warm start of the proofs: ``coop-dp`` (seed 1, at most ``time_limit`` s), if feasible."""
-    from grassland.heuristics.coop_dp import solve as coop_dp
+    """The warm start of the proofs: ``coop-dp`` (seed 1, asked to stop at ``time_limit`` s; it
+    overruns at N >= 50, 384 s at uniform-s1000-n50-i1) or ``greedy`` (instant), if feasible."""
+    from grassland.app import algorithms
 
     start = time.perf_counter()
-    res = coop_dp(inst, seed=1, time_limit=time_limit)
+    res = algorithms.run(method, inst, seed=1, time_limit=time_limit)
     seconds = time.perf_counter() - start
     if res.tour is None or res.sigma is None or not evaluate(inst, res.tour, res.sigma).feasible:
         return None, "none", seconds
-    return (np.asarray(res.tour), np.asarray(res.sigma)), "coop-dp", seconds
+    return (np.asarray(res.tour), np.asarray(res.sigma)), method, seconds
 
 
 def prove(
-    inst: Instance, time_limit: float, threads: int, memory_limit_gb: float
+    inst: Instance, time_limit: float, threads: int, memory_limit_gb: float,
+    incumbent: str = "coop-dp",
 ) -> RunRecord:
     """``exact`` (method ``auto``) on ``inst`` with the coop-dp warm start; its reference record
     (the run record of every ``results/exact/*.csv``, re-scored by the core evaluator)."""
@@ -109,7 +111,7 @@ def prove(
     from grassland.app.campaign import software_versions
     from grassland.app.exact_set import reference_record
 
-    plan, source, t_inc = incumbent_for(inst)
+    plan, source, t_inc = incumbent_for(inst, method=incumbent)
     cpu0 = time.process_time()
     res = exact.solve(
         inst, time_limit=time_limit, incumbent_plan=plan, incumbent_source=source,
@@ -134,6 +136,7 @@ def references(
     memory_limit_gb: float,
     sizes: tuple[int, ...] | None = None,
     names: tuple[str, ...] | None = None,
+    incumbent: str = "coop-dp",
 ) -> list[RunRecord]:
     """Prove (or bound) the instances of a family set; merge them into ``<set>.csv``/``.md``/
     ``.solu`` (written after every instance).
@@ -152,7 +155,7 @@ def references(
     for inst in insts:
         cmd = [sys.executable, "-m", "benchmarks.scale", "prove", inst.name,
                "--time-limit", str(time_limit), "--threads", str(threads),
-               "--memory-limit-gb", str(memory_limit_gb)]  # fmt: skip
+               "--memory-limit-gb", str(memory_limit_gb), "--incumbent", incumbent]  # fmt: skip
         print(f"[{load()}] {inst.name} ...", flush=True)
         out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
         if out.returncode != 0:
@@ -502,11 +505,13 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--time-limit", type=float, default=600.0)
     r.add_argument("--threads", type=int, default=1)
     r.add_argument("--memory-limit-gb", type=float, default=6.0)
+    r.add_argument("--incumbent", choices=["coop-dp", "greedy"], default="coop-dp")
     o = sub.add_parser("prove", help="one instance; prints its reference row as JSON")
     o.add_argument("name")
     o.add_argument("--time-limit", type=float, default=600.0)
     o.add_argument("--threads", type=int, default=1)
     o.add_argument("--memory-limit-gb", type=float, default=6.0)
+    o.add_argument("--incumbent", choices=["coop-dp", "greedy"], default="coop-dp")
     u = sub.add_parser("runs", help="the heuristics on the scale instances")
     u.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "scale_runs.csv")
     u.add_argument("--seeds", default="1")
@@ -528,10 +533,11 @@ def main(argv: list[str] | None = None) -> int:
         references(
             args.set, args.exact_dir, args.time_limit, args.threads, args.memory_limit_gb,
             None if args.sizes is None else tuple(int(v) for v in args.sizes.split(",")),
-            None if args.names is None else tuple(args.names.split(",")),
+            None if args.names is None else tuple(args.names.split(",")), args.incumbent,
         )  # fmt: skip
     elif args.cmd == "prove":
-        rec = prove(instance(args.name), args.time_limit, args.threads, args.memory_limit_gb)
+        rec = prove(instance(args.name), args.time_limit, args.threads, args.memory_limit_gb,
+                    args.incumbent)  # fmt: skip
         print(json.dumps(rec.to_row()))
     elif args.cmd == "runs":
         groups = tuple(
