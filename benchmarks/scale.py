@@ -59,6 +59,10 @@ STOCHASTIC = ("chapbilm", "chails")
 #: Wall-clock cap per heuristic run (keeps the bench to a few CPU minutes): coop-dp's full
 #: neighbourhood (O(N^2) moves, each scored by an allocation) runs for many minutes at N = 50.
 TIME_LIMIT_S = 30.0
+#: (algorithm, N) left out: coop-dp does not stop at its time limit at N = 100 (its descent checks
+#: the clock between neighbourhoods; 345 s for a 30 s limit on uniform-s500-n100-i1 in an earlier
+#: run, and as the proofs' warm start on uniform-s1000-n100-i1 it was not back after 16 minutes).
+SKIP: frozenset[tuple[str, int]] = frozenset({("coop-dp", 100)})
 
 
 def load() -> str:
@@ -232,6 +236,8 @@ def scale_runs(
         for name in names:
             inst = instance(name)
             for alg in algorithms:
+                if (alg, inst.n) in SKIP:
+                    continue
                 for seed in seeds if alg in STOCHASTIC else seeds[:1]:
                     if (name, alg, seed) in done:
                         continue
@@ -322,25 +328,35 @@ USEFUL_GAP_PCT = 2.0
 
 
 def useful_up_to(table: pd.DataFrame) -> dict[str, str]:
-    """Per algorithm: the largest measured N up to which every size met the quality bar, and the
-    largest N up to which no run was stopped by the cap."""
+    """Per algorithm: where it stops being useful (the smallest measured N from which its mean
+    gap to the best plan known is over the bar at that N and at every larger measured N), the
+    sizes over the bar, and the largest N up to which no run was stopped by the cap."""
     out = {}
     for alg, part in table.sort_values("n").groupby("algorithm"):
-        quality, why = None, "within the bar at every measured N"
-        for r in part.itertuples():
-            if r.mean_gap_best_pct > USEFUL_GAP_PCT:
-                why = f"at N = {r.n} its mean gap to the best known is {r.mean_gap_best_pct:.2f} %"
+        part = part[part["mean_gap_best_pct"].notna()]
+        over = [(int(r.n), float(r.mean_gap_best_pct)) for r in part.itertuples()
+                if r.mean_gap_best_pct > USEFUL_GAP_PCT]  # fmt: skip
+        sizes = [int(v) for v in part["n"]]
+        stop = None
+        for n in reversed(sizes):
+            if n not in {o[0] for o in over}:
                 break
-            quality = r.n
+            stop = n
+        where = (f"does not stop being useful up to N = {max(sizes)} (within the bar there)"
+                 if stop is None
+                 else f"stops being useful at N = {stop} (over the bar at every measured N from "
+                 f"there to {max(sizes)})")  # fmt: skip
+        listed = ", ".join(f"N = {n}: {g:.2f} %" for n, g in over) or "none"
         finishes = None
         for r in part.itertuples():
             if r.stopped > 0:
                 break
             finishes = r.n
-        q = f"up to N = {quality}" if quality is not None else "at no measured N"
         f = f"up to N = {finishes}" if finishes is not None else "at no measured N"
-        out[alg] = (f"mean gap to the best known <= {USEFUL_GAP_PCT:g} % {q} ({why}); every "
-                    f"run finishes its default budget within {TIME_LIMIT_S:g} s {f}")
+        missing = sorted(set(table["n"]) - set(sizes))
+        gone = f"; not run at N = {', '.join(map(str, missing))}" if missing else ""
+        out[alg] = (f"{where}; sizes over the bar: {listed}; every run finishes its default "
+                    f"budget within {TIME_LIMIT_S:g} s {f}{gone}")
     return out
 
 
@@ -422,7 +438,8 @@ def write_table(runs_path: Path, exact_dir: Path, out_dir: Path) -> pd.DataFrame
         "",
         f"Quality bar: mean gap to the best plan known <= {USEFUL_GAP_PCT:g} %. Time: every run "
         f"capped at {TIME_LIMIT_S:g} s of wall clock; a run that reaches the cap is `stopped` "
-        "(its default budget was not spent).",
+        "(its default budget was not spent). A method not run at some N was left out of that "
+        "size (docs/families.md says why).",
         "",
     ]
     for alg, verdict in useful_up_to(table).items():
