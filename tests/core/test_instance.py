@@ -152,4 +152,7 @@ def test_every_shipped_instance_loads() -> None:
     assert len(files) >= 240
     for f in files:
         inst = read_instance(f)
-        assert inst.n == len(inst.areas)  # the generator draws l in [0.3, 0.8)
+        if f.name.startswith(("paper-", "small-", "large-")):
+            assert inst.n == len(inst.areas)  # the generator draws l in [0.3, 0.8)
+        else:  # the families (docs/families.md): `hard` draws l over (0, 1), some areas skipped
+            assert 1 <= inst.n <= len(inst.areas)
