@@ -114,37 +114,34 @@ def test_cli_exact_stopped_by_its_time_limit_writes_plan_bound_and_gap(
     assert "feasible   yes" in capsys.readouterr().out
 
 
-def test_relaxation_proves_seedcap_n25_without_tables() -> None:
-    """Above 21 areas the relaxation is tried first: a plan that meets it is optimal at once."""
+def _reference_plan(family: str, name: str):
+    """The instance, its committed reference plan (tour, sigma) and its restored total."""
     import pandas as pd
 
-    ref = pd.read_csv(INSTANCES.parent / "results" / "exact" / "seedcap.csv").set_index("instance")
-    name = "seedcap-s500-n25-i1"
+    ref = pd.read_csv(INSTANCES.parent / "results" / "exact" / f"{family}.csv")
+    row = ref.set_index("instance").loc[name]
     inst = read_instance(INSTANCES / f"{name}.json")
-    row = ref.loc[name]
-    plan = (inst.tour_from_ids(json.loads(row["tour"])),
-            np.array(json.loads(row["sigma"])))  # fmt: skip
+    plan = (inst.tour_from_ids(json.loads(row["tour"])), np.array(json.loads(row["sigma"])))
+    return inst, plan, int(row["restored"])
+
+
+def test_relaxation_proves_seedcap_n25_without_tables() -> None:
+    """Above 21 areas the relaxation is tried first: a plan that meets it is optimal at once."""
+    inst, plan, restored = _reference_plan("seedcap", "seedcap-s500-n25-i1")
     res = solve_labelling(inst, plan)
     st, ex = res.stats, res.exact
     assert ex.status == "optimal" and st["upper_bound_source"] == "relaxation"
     assert st["labels"] == 0 and st["peak_memory_mb"] == 0
-    assert ex.upper_bound == global_upper_bound(inst).bound == int(row["restored"])
+    assert ex.upper_bound == global_upper_bound(inst).bound == restored
 
 
 def test_stopped_search_whose_plan_meets_the_bound_is_optimal() -> None:
     """hard-s900-n30-i2 (17 restorable areas): once stopped, the bound equals the plan's 49."""
-    import pandas as pd
-
-    ref = pd.read_csv(INSTANCES.parent / "results" / "exact" / "hard.csv").set_index("instance")
-    name = "hard-s900-n30-i2"
-    inst = read_instance(INSTANCES / f"{name}.json")
-    row = ref.loc[name]
-    plan = (inst.tour_from_ids(json.loads(row["tour"])),
-            np.array(json.loads(row["sigma"])))  # fmt: skip
+    inst, plan, restored = _reference_plan("hard", "hard-s900-n30-i2")
     res = solve_labelling(inst, plan, time_limit=0.01)  # stops before the search starts
     st, ex = res.stats, res.exact
     assert st["labels"] == 0
     assert ex.status == "optimal" and ex.gap == 0.0
-    assert ex.upper_bound == ex.lower_bound == int(row["restored"])
+    assert ex.upper_bound == ex.lower_bound == restored
     assert st["upper_bound_source"] in ("root", "relaxation")
     assert st["target_proved_infeasible"] == ex.upper_bound + 1

@@ -152,6 +152,10 @@ def measured(tmp_path_factory):
 
 @pytest.mark.parametrize("name", list(THRESHOLDS))
 def test_mean_gap_within_threshold(name, measured):
+    _check_mean_gap(measured, name, THRESHOLDS[name], "instances")
+
+
+def _check_mean_gap(measured, name: str, threshold: float, what: str) -> None:
     frame, n_inst, _ = measured
     if name not in available([name]):
         pytest.skip(f"{name} is not available in this build yet")
@@ -159,8 +163,8 @@ def test_mean_gap_within_threshold(name, measured):
     assert (mine["status"] == "ok").all(), f"{name} raised: see the stored errors"
     assert len(mine) == n_inst
     gap = float(mine["gap"].mean())
-    assert gap <= THRESHOLDS[name] + 1e-9, (
-        f"{name}: mean gap {gap:.3f} % over {n_inst} instances exceeds {THRESHOLDS[name]} %"
+    assert gap <= threshold + 1e-9, (
+        f"{name}: mean gap {gap:.3f} % over {n_inst} {what} exceeds {threshold} %"
     )
 
 
@@ -183,16 +187,8 @@ def measured_family(tmp_path_factory):
 
 @pytest.mark.parametrize("name", list(FAMILY_THRESHOLDS))
 def test_family_mean_gap_within_threshold(name, measured_family):
-    frame, n_inst, _ = measured_family
-    if name not in available([name]):
-        pytest.skip(f"{name} is not available in this build yet")
-    mine = frame[frame["algorithm"] == name]
-    assert (mine["status"] == "ok").all(), f"{name} raised: see the stored errors"
-    assert len(mine) == n_inst
-    gap = float(mine["gap"].mean())
-    assert gap <= FAMILY_THRESHOLDS[name] + 1e-9, (
-        f"{name}: mean gap {gap:.3f} % over {n_inst} {FAMILY_GATE[0]} instances exceeds "
-        f"{FAMILY_THRESHOLDS[name]} %"
+    _check_mean_gap(
+        measured_family, name, FAMILY_THRESHOLDS[name], f"{FAMILY_GATE[0]} instances"
     )
 
 
