@@ -25,7 +25,7 @@ import sys
 import textwrap
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -954,12 +954,26 @@ assert len(set(IDS)) == len(IDS), [i for i in IDS if IDS.count(i) > 1]
 
 
 @pytest.fixture()
-def spin_probe(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+def spin_probe(
+    tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
+) -> Iterator[None]:
     folder = tmp_path_factory.mktemp("spin")
     (folder / "spin_probe_mod.py").write_text(SPIN)
     monkeypatch.syspath_prepend(str(folder))
     spec = AlgorithmSpec("spin-probe", "reference", "spin_probe_mod:solve", "test double")
     monkeypatch.setitem(algorithms.REGISTRY, spec.name, spec)
+    # A process started in the background by a non-interactive shell (`cmd &`, nohup) inherits
+    # SIGINT ignored, and Python then never raises KeyboardInterrupt: the Ctrl-C tests below
+    # would wait forever. They test our handling of Ctrl-C, so give them Python's own handler.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    # A Ctrl-C sent 0.5 s after start can land inside a first import (matplotlib's, for the
+    # report) and leave that module half-initialised for every later test of this process
+    # ("KeyError: 'Rectangle:kwdoc'"); a real process exits after Ctrl-C, so import them first.
+    import grassland.app.anytime_figures  # noqa: F401
+    import grassland.app.figures  # noqa: F401
+    import grassland.app.report  # noqa: F401
+    yield
+    signal.signal(signal.SIGINT, previous)
 
 
 def _expand(argv: list[str], tmp: Path) -> list[str]:
@@ -1098,12 +1112,21 @@ def test_ctrl_c_stops_a_campaign_and_keeps_every_finished_row(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], spin_probe: None
 ) -> None:
     _set(tmp_path)
-    timer = threading.Timer(1.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    fired = threading.Event()
+
+    def interrupt() -> None:
+        fired.set()
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Timer(1.5, interrupt)
     start = time.perf_counter()
     timer.start()
     rc = main(_campaign_argv(tmp_path, "--algorithms", "greedy,spin-probe", "--jobs", "1"))
     elapsed = time.perf_counter() - start
+    timer.cancel()  # a campaign that ended on its own must not leave a Ctrl-C for pytest
     timer.join()
+    err = capsys.readouterr().err
+    assert fired.is_set(), f"the campaign ended before the Ctrl-C: exit {rc}, {err!r}"
     assert rc == 130 and elapsed < 3.5
     con = sqlite3.connect(tmp_path / "runs.sqlite")
     rows = con.execute("SELECT algorithm, status FROM runs").fetchall()
