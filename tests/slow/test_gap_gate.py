@@ -140,14 +140,18 @@ def measure(
     return pd.concat([g, e], ignore_index=True)
 
 
+def _measured(tmp_path_factory, insts: list, part: str, missing: str):
+    """The gate's runs on one part: (frame, number of instances, seconds)."""
+    if not insts:
+        pytest.skip(f"no proven optima in results/exact/ for {missing} yet")
+    start = time.perf_counter()
+    out = measure(tmp_path_factory.mktemp("gate") / f"{part}.sqlite", part=part)
+    return out, len(insts), time.perf_counter() - start
+
+
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory):
-    insts, _ = gate_instances()
-    if not insts:
-        pytest.skip(f"no proven optima in results/exact/ for N in {GATE_SIZES} yet")
-    start = time.perf_counter()
-    out = measure(tmp_path_factory.mktemp("gate") / "gate.sqlite")
-    return out, len(insts), time.perf_counter() - start
+    return _measured(tmp_path_factory, gate_instances()[0], "paper", f"N in {GATE_SIZES}")
 
 
 @pytest.mark.parametrize("name", list(THRESHOLDS))
@@ -177,12 +181,8 @@ def test_gate_stays_within_five_minutes(measured, measured_family):
 
 @pytest.fixture(scope="module")
 def measured_family(tmp_path_factory):
-    insts, _ = family_gate_instances()
-    if not insts:
-        pytest.skip(f"no proven optima in results/exact/ for the family gate {FAMILY_GATE} yet")
-    start = time.perf_counter()
-    out = measure(tmp_path_factory.mktemp("gate") / "family.sqlite", part="family")
-    return out, len(insts), time.perf_counter() - start
+    insts = family_gate_instances()[0]
+    return _measured(tmp_path_factory, insts, "family", f"the family gate {FAMILY_GATE}")
 
 
 @pytest.mark.parametrize("name", list(FAMILY_THRESHOLDS))
