@@ -59,10 +59,9 @@ STOCHASTIC = ("chapbilm", "chails")
 #: Wall-clock cap per heuristic run (keeps the bench to a few CPU minutes): coop-dp's full
 #: neighbourhood (O(N^2) moves, each scored by an allocation) runs for many minutes at N = 50.
 TIME_LIMIT_S = 30.0
-#: (algorithm, N) left out: coop-dp does not stop at its time limit at N = 100 (its descent checks
-#: the clock between neighbourhoods; 345 s for a 30 s limit on uniform-s500-n100-i1 in an earlier
-#: run, and as the proofs' warm start on uniform-s1000-n100-i1 it was not back after 16 minutes).
-SKIP: frozenset[tuple[str, int]] = frozenset({("coop-dp", 100)})
+#: (algorithm, N) left out. Empty since coop-dp checks its deadline per batch and samples moves
+#: above 60 areas (it overran a 30 s limit at N = 100 before: 345 s on uniform-s500-n100-i1).
+SKIP: frozenset[tuple[str, int]] = frozenset()
 
 
 def load() -> str:
