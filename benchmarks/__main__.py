@@ -1,7 +1,8 @@
 """``make bench``: speed and quality measurements, written to ``results/bench/``.
 
 Runs the core evaluator benchmark, then every ``benchmarks.<part>.run(out_dir, quick)``
-(heuristics, baselines, exact, labelling, time_limits, scale). Timings are wall-clock on a shared
+(heuristics, baselines, exact, labelling, time_limits, scale, readings: the paper
+campaign's cost). Timings are wall-clock on a shared
 machine: compare ratios measured in one run, not absolute numbers across runs.
 
 Usage: ``python -m benchmarks [--out-dir results/bench] [--quick] [--only PART,...]``
@@ -22,7 +23,7 @@ import pandas as pd
 from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.generator import generate
 
-PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits", "scale")
+PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits", "scale", "readings")
 
 
 def bench_evaluator(out_dir: Path, quick: bool = False) -> pd.DataFrame:

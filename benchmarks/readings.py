@@ -856,8 +856,18 @@ def cmd_estimate(args: argparse.Namespace) -> None:
         f"{total / cores / 60:.1f} min on {cores} cores if both are free (the campaign's workers "
         "add pickling and store writes, a few ms per run).",
     ]
-    (OUT / "readings_campaign.md").write_text("\n".join(lines) + "\n")
+    out = getattr(args, "out_dir", None) or OUT
+    (out / "readings_campaign.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+
+
+def run(out_dir: Path, quick: bool = False) -> None:
+    """``make bench`` part ``readings``: the paper campaign's cost from CPU time per run.
+
+    The readings' own measurements (``runs``, ``table``, ``unseen``, ``speed``) take hours or an
+    old commit's tree and stay commands of their own.
+    """
+    cmd_estimate(argparse.Namespace(seeds=1 if quick else 2, out_dir=out_dir))
 
 
 def main(argv: Iterable[str] | None = None) -> None:
