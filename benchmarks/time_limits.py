@@ -6,7 +6,8 @@ target (issue 11): the run is back within ``max(10 %, 1 s)`` of ``T`` and return
 it has. The guard kills a run that has not returned at ``T + 3/4`` of the slack, so the wall time
 always holds; the ``stop`` column says whether the algorithm stopped by itself (``self``), was
 killed (``killed``: it did not watch the clock; the plan is then the best one the run had
-published, if any), or ran out of memory (``memory_limit``).
+published, if any), or ran out of memory (``memory_limit``: likewise with the best plan it had
+published, if any).
 ``restored`` is re-scored by the core evaluator; ``greedy`` is what the `greedy` algorithm restores
 on the same instance (a run that returns no plan where greedy finds one lost a plan).
 
@@ -24,7 +25,8 @@ Writes ``time_limits.csv``, ``time_limits_ctrl_c.csv`` and ``time_limits.md`` in
 Usage: ``python -m benchmarks --only time_limits`` (``--quick``: N = 50, one limit);
 ``python -m benchmarks.time_limits results/bench --algorithms coop-dp`` re-runs only those
 algorithms and replaces their rows in the CSV files already there (the header then gives the load
-of both measurements).
+of both measurements); ``--cases 1000:1000000`` (with or without ``--algorithms``) re-runs only
+those (N, capacity) tables and keeps the Ctrl-C table as it was.
 """
 
 from __future__ import annotations
@@ -69,10 +71,14 @@ def _one(name: str, inst: Instance, limit: float) -> dict[str, object]:
         result = runner.run(name, inst, seed=0, time_limit=limit, memory_limit=MEMORY)
         wall = time.perf_counter() - start
         data, _ = build_solution(inst, name, 0, result)
-        killed = "stopped" in result.stats
-        stop = "killed" if killed else "self"
+        stopped = "stopped" in result.stats  # the guard stopped it (time or memory)
+        memory = stopped and result.stats.get("status") == "memory_limit"
+        stop = "memory_limit" if memory else "killed" if stopped else "self"
         restored = data["restored"] if data["feasible"] else None
-        note = str(data.get("status", "")) if not killed else ""
+        if memory:  # what did not fit, as for a memory stop without a plan
+            note = str(result.stats["stopped"])[:80]
+        else:
+            note = "" if stopped else str(data.get("status", ""))
     except runner.RunFailed as exc:
         wall = time.perf_counter() - start
         stop, restored, note = exc.kind, None, exc.message[:80]
@@ -140,7 +146,7 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
         "timed in the driver from the request to the result. Cell: wall seconds for the time "
         "limit of the column, then how the run stopped (`self`: the algorithm stopped; `killed`: "
         "the guard stopped it at T + 3/4 of the slack, with the best plan the run had published, "
-        "if any; `memory_limit`: over 4 GB), "
+        "if any; `memory_limit`: over 4 GB, likewise with the best plan it had published, if any), "
         "then units restored (re-scored by the evaluator; `-` no plan). Slack: max(10 %, 1 s).",
         "",
         f"Measured {meta['date']} on a shared 2-core machine, one run at a time under "
@@ -184,6 +190,7 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
             or "none"
         )
         + ". "
+        + _memory_line(df)
         + _plans_line(df, killed),
         "",
         "## Ctrl-C",
@@ -200,36 +207,44 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
     return "\n".join(lines)
 
 
-def run(out_dir: Path, quick: bool = False, only: list[str] | None = None) -> pd.DataFrame:
+def run(
+    out_dir: Path,
+    quick: bool = False,
+    only: list[str] | None = None,
+    cases: list[tuple[int, int]] | None = None,
+) -> pd.DataFrame:
+    """Measure and write the tables; ``only`` (algorithms) and ``cases`` ((N, capacity) pairs)
+    re-run a subset and keep the other rows of the files in ``out_dir``."""
     sizes = (50,) if quick else SIZES
     limits = (1.0,) if quick else LIMITS
+    partial = only is not None or cases is not None
     names = list(algorithms.REGISTRY) if only is None else only
+    pairs = [(n, cap) for n in sizes for cap in CAPACITIES] if cases is None else cases
     load_before = _load()
     start = time.perf_counter()
     rows = []
-    for n in sizes:
-        for cap in CAPACITIES:
-            inst = bench_instance(n, cap)
-            for name in names:
-                runner.warm_up(name)  # outside the clock, as in grassland solve
-                for limit in limits:
-                    row = _one(name, inst, limit)
-                    rows.append(row)
-                    print(f"  {inst.name} {name} T={limit:g}: {row['wall_s']} s {row['stop']} "
-                          f"restored {row['restored']}", flush=True)  # fmt: skip
+    for n, cap in pairs:
+        inst = bench_instance(n, cap)
+        for name in names:
+            runner.warm_up(name)  # outside the clock, as in grassland solve
+            for limit in limits:
+                row = _one(name, inst, limit)
+                rows.append(row)
+                print(f"  {inst.name} {name} T={limit:g}: {row['wall_s']} s {row['stop']} "
+                      f"restored {row['restored']}", flush=True)  # fmt: skip
     df = pd.DataFrame(rows)
     ctrl_rows = []
     ctrl_n = sizes[-1]
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "i.json"
         write_instance(bench_instance(ctrl_n, CAPACITIES[0]), path)
-        for name in names:
+        for name in names if cases is None else ():  # a subset of tables keeps the Ctrl-C one
             row = _ctrl_c(name, path, Path(tmp) / f"{name}.json")
             ctrl_rows.append(row)
             print(f"  ctrl-c {name}: {row}", flush=True)
-    ctrl = pd.DataFrame(ctrl_rows)
-    if only is not None:  # keep the other algorithms' rows from the earlier measurement
-        df, ctrl = _merge(out_dir, df, ctrl, names)
+    ctrl = pd.DataFrame(ctrl_rows, columns=None if ctrl_rows else ["algorithm"])
+    if partial:  # keep the other rows from the earlier measurement
+        df, ctrl = _merge(out_dir, df, ctrl, names, cases)
     meta = {
         "date": time.strftime("%Y-%m-%d"),
         "load_before": load_before,
@@ -237,19 +252,34 @@ def run(out_dir: Path, quick: bool = False, only: list[str] | None = None) -> pd
         "seconds": f"{time.perf_counter() - start:.0f}",
         "ctrl_n": str(ctrl_n),
     }
-    if only is not None:  # the earlier measurement's line, then this one's
+    if partial:  # the earlier measurement's line, then this one's
+        label = ", ".join(names)
+        if cases is not None:
+            label += "; " + ", ".join(f"N = {n}, capacity {cap:,}" for n, cap in cases)
         earlier = [
             line
             for line in (out_dir / "time_limits.md").read_text().splitlines()
             if line.startswith(("Measured ", "Re-measured "))
-            and not line.startswith(f"Re-measured ({', '.join(names)})")
+            and not line.startswith(f"Re-measured ({label})")
         ]
         meta["earlier"] = "\n\n".join(earlier)
-        meta["only"] = ", ".join(names)
+        meta["only"] = label
     df.to_csv(out_dir / "time_limits.csv", index=False)
     ctrl.to_csv(out_dir / "time_limits_ctrl_c.csv", index=False)
     (out_dir / "time_limits.md").write_text(_markdown(df, ctrl, meta))
     return df
+
+
+def _memory_line(df: pd.DataFrame) -> str:
+    """How many runs the memory limit stopped, and how many of them kept a published plan."""
+    memory = df[df["stop"] == "memory_limit"]
+    if memory.empty:
+        return ""
+    kept = int(memory["restored"].notna().sum())
+    return (
+        f"{len(memory)} stopped by the memory limit: {kept} returned the plan they had "
+        f"published and {len(memory) - kept} had none. "
+    )
 
 
 def _plans_line(df: pd.DataFrame, killed: pd.DataFrame) -> str:
@@ -271,14 +301,26 @@ def _plans_line(df: pd.DataFrame, killed: pd.DataFrame) -> str:
 
 
 def _merge(
-    out_dir: Path, df: pd.DataFrame, ctrl: pd.DataFrame, names: list[str]
+    out_dir: Path,
+    df: pd.DataFrame,
+    ctrl: pd.DataFrame,
+    names: list[str],
+    cases: list[tuple[int, int]] | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The earlier rows of the other algorithms, in registry order, with the new rows."""
+    """The earlier rows that were not re-run (other algorithms, other (N, capacity) pairs), in
+    registry order, with the new rows."""
     order = {name: k for k, name in enumerate(algorithms.REGISTRY)}
     merged = []
     for new, file in ((df, "time_limits.csv"), (ctrl, "time_limits_ctrl_c.csv")):
         old = pd.read_csv(out_dir / file)
-        both = pd.concat([old[~old["algorithm"].isin(names)], new], ignore_index=True)
+        redone = old["algorithm"].isin(names)
+        if cases is not None:
+            if "n" in old.columns:
+                pair = list(zip(old["n"], old["capacity"], strict=True))
+                redone &= pd.Series([p in cases for p in pair], index=old.index)
+            else:  # the Ctrl-C table was not re-run
+                redone &= False
+        both = pd.concat([old[~redone], new], ignore_index=True)
         keys = ["n", "capacity"] if "n" in both.columns else []
         both["_order"] = both["algorithm"].map(order)
         merged.append(both.sort_values([*keys, "_order"], kind="stable").drop(columns="_order"))
@@ -292,8 +334,18 @@ if __name__ == "__main__":
     ap.add_argument("out_dir", nargs="?", default="results/bench", type=Path)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--algorithms", default=None, help="re-run only these (comma-separated)")
+    ap.add_argument(
+        "--cases", default=None, help="re-run only these N:capacity tables (comma-separated)"
+    )
     ns = ap.parse_args()
     ns.out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        chosen = None if ns.cases is None else [
+            (int(n), int(c)) for n, c in (x.split(":") for x in ns.cases.split(","))
+        ]  # fmt: skip
+    except ValueError:
+        ap.error(f"--cases: expected N:capacity pairs such as 1000:1000000, got {ns.cases!r}")
     run(
-        ns.out_dir, quick=ns.quick, only=None if ns.algorithms is None else ns.algorithms.split(",")
-    )
+        ns.out_dir, quick=ns.quick, cases=chosen,
+        only=None if ns.algorithms is None else ns.algorithms.split(","),
+    )  # fmt: skip

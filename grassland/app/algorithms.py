@@ -309,8 +309,8 @@ def _checked(func: Callable[..., Any], name: str, contract: str) -> Solver:
                 out = func(instance_to_dict(inst), seed, time_limit, **params)
             else:
                 out = func(inst, seed=seed, time_limit=time_limit, **params)
-        except PluginError:
-            raise
+        except (PluginError, MemoryError, budget.BudgetExceeded):
+            raise  # out of memory is the run's memory stop, not a broken plugin
         except Exception as exc:
             raise PluginError(f"algorithm {name!r} raised {type(exc).__name__}: {exc}") from exc
         if contract == "simple":

@@ -9,7 +9,9 @@ through a pipe. The parent only waits, so that
   written;
 - **the memory limit** is the child's address-space limit (``RLIMIT_AS``) above what it held when
   forked, and the run's budget (:mod:`grassland.core.budget`) for code that estimates its needs
-  first: a would-be ``MemoryError`` becomes :class:`RunFailed` with ``kind="memory_limit"``;
+  first: a would-be ``MemoryError`` (or :class:`~grassland.core.budget.BudgetExceeded`) stops the
+  run as a ``memory_limit`` stop with the best plan the run had published, like the time stop
+  below, or, if it had published none, becomes :class:`RunFailed` with ``kind="memory_limit"``;
 - **the time limit holds**: algorithms stop themselves at ``time_limit``; one that has not returned
   when :func:`hard_stop` (the limit plus 3/4 of the slack ``max(10 %, 1 s)``) has passed is
   killed, and the run is reported as a ``time_limit`` stop with the best plan the run had
@@ -111,9 +113,46 @@ def _limit_memory(memory_limit: int | None) -> None:
 
 
 def _memory_message(memory_limit: int | None, exc: BaseException) -> str:
-    limit = "" if memory_limit is None else f" ({memory_limit / 2**30:.1f} GB)"
-    detail = str(exc).strip()
+    if memory_limit is None:
+        limit = ""
+    elif memory_limit < 2**30:  # 256M is not "0.2 GB"
+        limit = f" ({memory_limit / 2**20:.0f} MB)"
+    else:
+        limit = f" ({memory_limit / 2**30:.1f} GB)"
+    detail = str(exc).strip().rstrip(".")  # numba's ends with one; a note may follow
     return f"memory limit{limit} reached" + (f": {detail}" if detail else "")
+
+
+#: A published plan as it travels: (tour of area indices, sigma), plain ints, copied when offered.
+Plan = tuple[list[int], list[int]]
+
+
+def _as_plan(tour: Any, sigma: Any) -> Plan | None:
+    """A copy of a published plan (so that the solver may go on changing its arrays), or ``None``
+    if it is not a plan of integers."""
+    try:
+        return [int(x) for x in tour], [int(x) for x in sigma]
+    except (TypeError, ValueError):
+        return None
+
+
+def _better(plan: Plan, best: Plan | None) -> bool:
+    """Does ``plan`` replace ``best``: more restored units (the sum of sigma)? Equal keeps the
+    earlier one, so the choice does not depend on how often a solver offers its plan."""
+    return best is None or sum(plan[1]) > sum(best[1])
+
+
+class _Keeper:
+    """``sink(tour, sigma)`` for :func:`grassland.core.budget.publish` that keeps the best plan
+    in this process (a run without a guard process)."""
+
+    def __init__(self) -> None:
+        self.best: Plan | None = None
+
+    def __call__(self, tour: Any, sigma: Any) -> None:
+        plan = _as_plan(tour, sigma)
+        if plan is not None and _better(plan, self.best):
+            self.best = plan
 
 
 def _in_process(
@@ -123,12 +162,23 @@ def _in_process(
     time_limit: float | None,
     params: Mapping[str, Any],
     memory_limit: int | None,
+    keep_plan: bool = True,
 ) -> Result:
+    """Run ``name`` here under the memory budget. With ``keep_plan`` (and no guard listening to
+    :func:`~grassland.core.budget.publish` already), a memory stop returns the best plan the run
+    published; in a guard's child the parent keeps the plans and ``keep_plan`` is off."""
+    keeper = _Keeper() if keep_plan and not budget.publishing_active() else None
+    start = time.perf_counter()
     try:
-        with budget.limits(memory_bytes=memory_limit):
+        with budget.limits(memory_bytes=memory_limit), contextlib.ExitStack() as stack:
+            if keeper is not None:
+                stack.enter_context(budget.publishing(keeper))
             return algorithms.run(name, inst, seed=seed, time_limit=time_limit, params=params)
     except (MemoryError, budget.BudgetExceeded) as exc:
-        raise RunFailed("memory_limit", _memory_message(memory_limit, exc)) from None
+        message = _memory_message(memory_limit, exc)
+        if keeper is None or keeper.best is None:
+            raise RunFailed("memory_limit", message) from None
+        return _memory_result(message, time.perf_counter() - start, keeper.best)
 
 
 # --- the child ------------------------------------------------------------------------------
@@ -150,6 +200,11 @@ def _write_message(fd: int, obj: Any) -> None:
         data = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
     except Exception as exc:  # noqa: BLE001 - an unpicklable result is reported, not lost
         data = pickle.dumps(("error", (f"result not transferable: {exc}", "")))
+    _write_frame(fd, data)
+
+
+def _write_frame(fd: int, data: bytes) -> None:
+    """One message: its length, then its pickled bytes (read whole by the other side)."""
     view = memoryview(_HEADER.pack(len(data)) + data)
     while view:
         view = view[os.write(fd, view) :]
@@ -166,8 +221,10 @@ def _serve_one(
             if spec.name not in algorithms.REGISTRY:
                 algorithms.register(spec)
         inst = parse_instance(text, spec.name)
-        with budget.publishing(sink):
-            return "ok", _in_process(spec.name, inst, seed, time_limit, params, memory_limit)
+        with budget.publishing(sink):  # the parent keeps the plans: a memory stop is its call
+            return "ok", _in_process(
+                spec.name, inst, seed, time_limit, params, memory_limit, keep_plan=False
+            )
     except RunFailed as exc:
         return exc.kind, exc.message
     except InputError as exc:  # sent as it is (its type says what failed), or as its text
@@ -188,11 +245,14 @@ def _publisher(result_fd: int) -> Any:
     only improvements, a few per run)."""
 
     def sink(tour: Any, sigma: Any) -> None:
-        try:
-            plan = ([int(x) for x in tour], [int(x) for x in sigma])
-        except (TypeError, ValueError):
+        plan = _as_plan(tour, sigma)
+        if plan is None:
             return
-        _write_message(result_fd, ("incumbent", plan))
+        try:  # a plan that cannot be sent (no memory left to pickle it) is dropped, not an answer
+            data = pickle.dumps(("incumbent", plan), protocol=pickle.HIGHEST_PROTOCOL)
+        except MemoryError:
+            return
+        _write_frame(result_fd, data)
 
     return sink
 
@@ -309,7 +369,7 @@ class Guard:
                 kind, payload = pickle.loads(body)
                 if kind != "incumbent":
                     break
-                if incumbent is None or sum(payload[1]) > sum(incumbent[1]):
+                if _better(payload, incumbent):
                     incumbent = payload  # the best offered (restored units: the sum of sigma)
         except BaseException:  # Ctrl-C (or anything else): the child goes first
             self.close()
@@ -322,7 +382,9 @@ class Guard:
             raise payload
         self.close()  # after a failure the child's state is not trusted for the next run
         if kind == "memory_limit":
-            raise RunFailed("memory_limit", payload)
+            if incumbent is None:
+                raise RunFailed("memory_limit", payload)
+            return _memory_result(payload, time.perf_counter() - start, incumbent)
         message, details = payload
         raise RunFailed("error", message, details)
 
@@ -337,15 +399,25 @@ def _fingerprint() -> tuple[Any, ...]:
     return tuple(sys.path), tuple(sorted(algorithms.REGISTRY.items()))
 
 
-def _stopped_result(
-    time_limit: float, elapsed: float, incumbent: tuple[list[int], list[int]] | None = None
-) -> Result:
+def _stopped_result(time_limit: float, elapsed: float, incumbent: Plan | None = None) -> Result:
+    """The run killed at its hard stop: a ``time_limit`` stop, with ``incumbent`` if any."""
     stopped = (
         f"killed {elapsed:.2f} s after the start: the algorithm did not stop within the "
         f"{time_limit:g} s time limit plus the slack"
     )
+    return _published_result("time_limit", stopped, elapsed, incumbent)
+
+
+def _memory_result(message: str, elapsed: float, incumbent: Plan) -> Result:
+    """The run stopped by its memory limit after it had published ``incumbent``."""
+    return _published_result("memory_limit", message, elapsed, incumbent)
+
+
+def _published_result(status: str, stopped: str, elapsed: float, incumbent: Plan | None) -> Result:
+    """A run that did not return: ``status`` and why (``stats["stopped"]``), with the best plan
+    it had published (re-scored by the evaluator downstream, like every plan), or none."""
     if incumbent is None:
-        return Result(None, None, elapsed, stats={"status": "time_limit", "stopped": stopped})
+        return Result(None, None, elapsed, stats={"status": status, "stopped": stopped})
     import numpy as np
 
     tour, sigma = incumbent
@@ -353,7 +425,7 @@ def _stopped_result(
         tour=np.asarray(tour, dtype=np.int64),
         sigma=np.asarray(sigma, dtype=np.int64),
         runtime_s=elapsed,
-        stats={"status": "time_limit", "stopped": stopped + "; the plan is the last one it "
+        stats={"status": status, "stopped": stopped + "; the plan is the last one it "
                "published before"},
     )  # fmt: skip
 
@@ -438,8 +510,9 @@ def run(
     InputError
         The algorithm refused its input (a parameter, an instance beyond its reach).
     RunFailed
-        It ran out of memory (``kind="memory_limit"``), raised (``"error"``, with the traceback in
-        ``details``) or its process died (``"crashed"``).
+        It ran out of memory before it had published a plan (``kind="memory_limit"``; with a
+        plan the result is that plan with ``stats["status"] == "memory_limit"``), raised
+        (``"error"``, with the traceback in ``details``) or its process died (``"crashed"``).
     KeyboardInterrupt
         Ctrl-C: the child has been killed.
     """
