@@ -150,7 +150,8 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
         "then units restored (re-scored by the evaluator; `-` no plan). Slack: max(10 %, 1 s).",
         "",
         f"Measured {meta['date']} on a shared 2-core machine, one run at a time under "
-        f"`nice -n 10`; load average {meta['load_before']} before, {meta['load_after']} after; "
+        f"`nice -n {meta['nice']}`; load average {meta['load_before']} before, "
+        f"{meta['load_after']} after; "
         f"{meta['seconds']} s in all.",
         "",
     ]
@@ -242,7 +243,7 @@ def run(
             row = _ctrl_c(name, path, Path(tmp) / f"{name}.json")
             ctrl_rows.append(row)
             print(f"  ctrl-c {name}: {row}", flush=True)
-    ctrl = pd.DataFrame(ctrl_rows, columns=None if ctrl_rows else ["algorithm"])
+    ctrl = pd.DataFrame(ctrl_rows)
     if partial:  # keep the other rows from the earlier measurement
         df, ctrl = _merge(out_dir, df, ctrl, names, cases)
     meta = {
@@ -251,9 +252,10 @@ def run(
         "load_after": _load(),
         "seconds": f"{time.perf_counter() - start:.0f}",
         "ctrl_n": str(ctrl_n),
+        "nice": str(os.nice(0)),
     }
     if partial:  # the earlier measurement's line, then this one's
-        label = ", ".join(names)
+        label = ", ".join(names) if only is not None else "all algorithms"
         if cases is not None:
             label += "; " + ", ".join(f"N = {n}, capacity {cap:,}" for n, cap in cases)
         earlier = [
@@ -313,13 +315,14 @@ def _merge(
     merged = []
     for new, file in ((df, "time_limits.csv"), (ctrl, "time_limits_ctrl_c.csv")):
         old = pd.read_csv(out_dir / file)
+        old["note"] = old["note"].fillna("")  # an empty note stays empty (not "nan")
+        if new.empty:  # nothing of this file re-run (the Ctrl-C table under --cases): as it was
+            merged.append(old)
+            continue
         redone = old["algorithm"].isin(names)
         if cases is not None:
-            if "n" in old.columns:
-                pair = list(zip(old["n"], old["capacity"], strict=True))
-                redone &= pd.Series([p in cases for p in pair], index=old.index)
-            else:  # the Ctrl-C table was not re-run
-                redone &= False
+            pair = list(zip(old["n"], old["capacity"], strict=True))
+            redone &= pd.Series([p in cases for p in pair], index=old.index)
         both = pd.concat([old[~redone], new], ignore_index=True)
         keys = ["n", "capacity"] if "n" in both.columns else []
         both["_order"] = both["algorithm"].map(order)
