@@ -24,7 +24,9 @@ _PUBLISH: ContextVar[Callable[[Any, Any], None] | None] = ContextVar(
 
 
 class BudgetExceeded(Exception):  # noqa: N818 - it is a stop signal, not an error
-    """Raised by :func:`check_memory` when an allocation would not fit the memory budget."""
+    """Raised by :func:`check_memory` when an allocation would not fit the memory budget (the
+    guarded run then returns the best plan :func:`publish` was offered, as a ``memory_limit``
+    stop)."""
 
 
 @contextmanager
@@ -99,8 +101,9 @@ def publishing(sink: Callable[[Any, Any], None] | None) -> Iterator[None]:
 def publish(tour: Any, sigma: Any) -> None:
     """Offer a feasible plan found so far (``tour`` of area indices, ``sigma`` aligned with it).
 
-    A guarded run (:mod:`grassland.app.runner`) keeps the last plan offered and returns it if the
-    run has to be killed at its hard stop, so a plan found is never replaced by "no plan". The
+    A guarded run (:mod:`grassland.app.runner`) keeps the best plan offered and returns it if the
+    run has to be killed at its hard stop or is stopped by its memory limit (a ``MemoryError`` or
+    :class:`BudgetExceeded`), so a plan found is never replaced by "no plan". The
     caller offers only plans it holds as feasible and better than the last one; the driver
     re-scores the plan with the evaluator like any other. Without a guard: nothing happens.
     """
