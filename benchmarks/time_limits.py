@@ -315,7 +315,7 @@ def _merge(
     merged = []
     for new, file in ((df, "time_limits.csv"), (ctrl, "time_limits_ctrl_c.csv")):
         old = pd.read_csv(out_dir / file)
-        old["note"] = old["note"].fillna("")  # an empty note stays empty (not "nan")
+        old["note"] = old["note"].astype(object).fillna("")  # an empty note stays "", not nan
         if new.empty:  # nothing of this file re-run (the Ctrl-C table under --cases): as it was
             merged.append(old)
             continue

@@ -43,6 +43,10 @@ HOG = textwrap.dedent(
         elif mode == "budget":  # a solver that checks its estimate first
             budget.check_memory(1e15, "the test's table")
         return Result(tour=tour, sigma=np.ones(inst.n, dtype=np.int64))
+
+    def nothing(inst: Instance, *, seed, time_limit) -> Result:
+        """Out of memory before any plan."""
+        return solve(inst, seed=seed, time_limit=time_limit, publish=False)
     '''
 )
 
@@ -168,3 +172,37 @@ def test_a_heuristic_out_of_memory_keeps_sigma_one(name, tmp_path, capsys):
     assert sorted(data["tour"]) == [a.id for a in inst.areas]
     if name == "chapbilm":  # its first tour is the nearest-neighbour one
         assert data["tour"] == inst.tour_to_ids(nearest_neighbour_tour(inst))
+
+
+def test_the_time_limit_bench_marks_a_memory_stop_with_its_plan(hog, inst):
+    import pandas as pd
+
+    from benchmarks.time_limits import _memory_line, _one
+
+    rows = [_one(hog, inst, 1.0), _one("memory_hog_mod:nothing", inst, 1.0)]
+    assert rows[0]["stop"] == "memory_limit" and rows[0]["restored"] == 10
+    assert rows[0]["note"].startswith("memory limit (4.0 GB) reached")
+    assert rows[1]["stop"] == "memory_limit" and rows[1]["restored"] is None
+    line = _memory_line(pd.DataFrame(rows))
+    assert line.startswith("2 stopped by the memory limit: 1 returned the plan they had published")
+
+
+def test_the_bench_re_runs_only_the_chosen_tables(tmp_path):
+    import pandas as pd
+
+    from benchmarks.time_limits import _merge
+
+    cols = {"instance": "i", "time_limit_s": 1.0, "stop": "self", "restored": 5, "note": ""}
+    old = pd.DataFrame([{**cols, "n": n, "capacity": c, "algorithm": a}
+                        for n, c in ((50, 35), (1000, 10**6)) for a in ("greedy", "chapbilm")])
+    old.to_csv(tmp_path / "time_limits.csv", index=False)
+    ctrl = pd.DataFrame([{"algorithm": "greedy", "ctrl_c_s": 0.03, "exit": 130, "note": "",
+                          "traceback": False}])  # fmt: skip
+    ctrl.to_csv(tmp_path / "time_limits_ctrl_c.csv", index=False)
+    new = pd.DataFrame([{**cols, "n": 1000, "capacity": 10**6, "algorithm": "chapbilm",
+                         "stop": "memory_limit", "restored": 1000}])  # fmt: skip
+    df, ctrl_after = _merge(tmp_path, new, pd.DataFrame(), ["chapbilm"], [(1000, 10**6)])
+    assert len(df) == 4 and df["stop"].tolist().count("memory_limit") == 1
+    kept = df[(df["n"] == 50) & (df["algorithm"] == "chapbilm")]
+    assert kept["stop"].tolist() == ["self"]  # the other table's row is not touched
+    assert ctrl_after["exit"].tolist() == [130] and ctrl_after["note"].tolist() == [""]
