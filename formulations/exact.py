@@ -16,7 +16,7 @@ import time
 from typing import Any
 
 import numpy as np
-from grassland.formulations.labelling import MAX_AREAS
+from grassland.formulations.labelling import MAX_AREAS, SCHEDULES
 
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance
@@ -31,7 +31,9 @@ Plan = tuple[np.ndarray, np.ndarray]
 
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
     """Validated options with their defaults; an unknown or bad one is an :class:`InputError`."""
-    allowed = {"threads", "method", "tangents", "oa_scope", "max_passes", "memory_limit_gb"}
+    allowed = {
+        "threads", "method", "tangents", "oa_scope", "max_passes", "memory_limit_gb", "schedule"
+    }
     unknown = sorted(set(params) - allowed)
     if unknown:
         raise InputError(
@@ -39,7 +41,8 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
             f"allowed: {', '.join(sorted(allowed))}"
         )
     out = {"threads": 1, "method": "auto", "tangents": 16,
-           "oa_scope": "load", "max_passes": 1000, "memory_limit_gb": 6.0, **params}
+           "oa_scope": "load", "max_passes": 1000, "memory_limit_gb": 6.0,
+           "schedule": "descend", **params}
     mem = out["memory_limit_gb"]
     if isinstance(mem, bool) or not isinstance(mem, int | float) or not mem > 0:
         raise InputError(f"algorithm 'exact': memory_limit_gb must be a number > 0, got {mem!r}")
@@ -47,7 +50,7 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
         value = out[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise InputError(f"algorithm 'exact': {key} must be an integer >= 1, got {value!r}")
-    choices = {"method": METHODS, "oa_scope": ("load", "tour")}
+    choices = {"method": METHODS, "oa_scope": ("load", "tour"), "schedule": SCHEDULES}
     for key, allowed_values in choices.items():
         if out[key] not in allowed_values:
             raise InputError(
@@ -84,7 +87,9 @@ def solve(
     ``incumbent_s``; ``time_limit`` is what is left of the run's limit), ``tangents``
     (per arc, default 16), ``oa_scope`` (``load`` default, ``tour``), ``max_passes`` (default 1000),
     ``memory_limit_gb`` (labelling: estimated tables and labels, default 6; beyond it the search
-    stops with status ``memory_limit``, its best plan and the bound).
+    stops with status ``memory_limit``, its best plan and the bound), ``schedule`` (labelling:
+    ``descend`` default, the targets from the root bound down, so a stopped search keeps the
+    bound it proved; ``ascend``, from the incumbent up).
 
     Returns
     -------
@@ -114,7 +119,12 @@ def solve(
         from grassland.formulations.labelling import solve_labelling
 
         result = solve_labelling(
-            inst, incumbent, left, opts["threads"], memory_limit_gb=float(opts["memory_limit_gb"])
+            inst,
+            incumbent,
+            left,
+            opts["threads"],
+            memory_limit_gb=float(opts["memory_limit_gb"]),
+            schedule=opts["schedule"],
         )
         # the labelling's own incumbent_restored (best of the plan handed in and its start) wins
         result.stats = {**base_stats, **result.stats}

@@ -61,15 +61,15 @@ from grassland.core.tours import held_karp_table, nearest_neighbour_tour
 from . import labelling_kernels as kern
 
 BOUND_NAME = "hk-radial-extras"
-#: The compact Held-Karp table holds ``2^(n-1) n`` entries: float64 up to ``TABLE_MAX_AREAS``
-#: areas (176 MB at 21), float32 above (1.7 GB at 25, 3.5 GB at 26); the memory guard of
-#: :func:`solve_labelling` refuses what would not fit.
+#: The compact Held-Karp table holds ``2^(n-1) n`` entries and the load-path table ``2^n`` per
+#: row: float64 up to ``kern.FLOAT64_MAX_AREAS`` areas (176 MB + 134 MB at 21), float32 above
+#: (1.7 GB + 1.1 GB at 25); the memory guard of :func:`solve_labelling` refuses what would not fit.
 MAX_AREAS = 26
-#: Up to this many areas the load-path table (and its ``2^n n`` float64 scratch) is built.
-TABLE_MAX_AREAS = 21
 #: Relative slack on the battery when *pruning* (never when accepting a plan): the bound and the
 #: evaluator add the same terms in different orders.
 PRUNE_RTOL = 1e-12
+#: Orders of the feasibility targets (see :func:`solve_labelling`).
+SCHEDULES = ("descend", "ascend")
 
 
 @dataclass
@@ -106,21 +106,23 @@ class _Data:
 
 
 def _table_rows(n: int) -> int:
-    """Rows of the load-path table: each costs ``O(2^n n^2)`` time and ``2^n`` doubles."""
-    return 24 if n <= 16 else 8 if n <= TABLE_MAX_AREAS else 0
+    """Rows of the load-path table: each costs ``O(2^n n^2)`` time and ``2^n`` entries."""
+    return 24 if n <= 16 else 8
 
 
-def table_bytes(n: int) -> int:
+def table_bytes(n: int, threads: int = 1) -> int:
     """Memory of the bound's tables and the search's per-mask arrays for ``n`` areas.
 
-    The compact Held-Karp table, the load-path table and its scratch (both only up to
-    ``TABLE_MAX_AREAS``), and the search's mask position (int64) and "seen" (bool) arrays.
+    The compact Held-Karp table, the load-path table (with, while it is built, its layer ranks
+    and two float64 layers per building thread), and the search's mask position (int64) and
+    "seen" (bool) arrays.
     """
     full = 1 << n
-    hk = (full // 2) * n * (8 if n <= TABLE_MAX_AREAS else 4)
+    item = np.dtype(kern.table_dtype(n)).itemsize
+    hk = (full // 2) * n * item
     rows = _table_rows(n)
-    tab = rows * full * 8 + (full * n * 8 if rows else 0)
-    return hk + tab + full * 9
+    building = full * 4 + min(threads, rows) * kern.load_path_scratch_bytes(n)
+    return hk + rows * full * item + building + full * 9
 
 
 def _data(inst: Instance, threads: int = 1) -> _Data:
@@ -132,12 +134,8 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
     if inst.seeding.eta > 0:
         top = min(top, inst.energy_limit / inst.seeding.eta)
     breakpoints = _table_rows(n)
-    if breakpoints:
-        tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
-        tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)
-    else:  # above TABLE_MAX_AREAS the table's 2^n n scratch would not fit: go without
-        tab_loads = np.zeros(0)
-        tab = np.zeros((0, 1))
+    tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
+    tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)
     return _Data(
         n=n,
         q=np.ascontiguousarray(inst.q, dtype=float),
@@ -145,7 +143,7 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
         cap=np.ascontiguousarray(inst.cap, dtype=np.int64),
         dist=dist,
         order_d0=np.argsort(dist[0, 1:], kind="stable").astype(np.int64),
-        hk=held_karp_table(dist, n, np.float64 if n <= TABLE_MAX_AREAS else np.float32),
+        hk=held_karp_table(dist, n, kern.table_dtype(n)),
         tab=tab,
         tab_loads=tab_loads,
         mass=float(inst.mass),
@@ -392,8 +390,9 @@ def solve_labelling(
     threads: int = 1,
     *,
     memory_limit_gb: float = 6.0,
+    schedule: str = "descend",
 ) -> Result:
-    """Proven optimum of ``inst`` by backward labelling with target ``T = incumbent + 1``.
+    """Proven optimum of ``inst`` by backward labelling: a sequence of feasibility searches.
 
     Parameters
     ----------
@@ -411,6 +410,12 @@ def solve_labelling(
         before the tables are built and after every chunk of a stage). The default, 6 GB of
         estimated data, keeps the whole process under 8 GB. The run's memory limit
         (``--memory-limit``, :mod:`grassland.core.budget`) lowers it when it is smaller.
+    schedule
+        The order of the targets. ``"descend"`` (default): from the root bound down, one less
+        after each target proved unreachable; the first target with a plan is the optimum, and a
+        stopped run keeps the lowest target proved unreachable (minus one) as its upper bound.
+        ``"ascend"``: ``T = incumbent + 1``, raised after each plan found (the proof of the last
+        target alone, but a stopped run has only the root and relaxation bounds).
 
     Returns
     -------
@@ -428,6 +433,10 @@ def solve_labelling(
         raise InputError(f"labelling: at most {MAX_AREAS} restorable areas, got {n}")
     if threads < 1:
         raise InputError(f"labelling: threads must be >= 1, got {threads}")
+    if schedule not in SCHEDULES:
+        raise InputError(
+            f"labelling: schedule must be one of {', '.join(SCHEDULES)}, got {schedule!r}"
+        )
     if time_limit is not None and not time_limit > 0:
         raise InputError(f"labelling: time_limit must be > 0, got {time_limit}")
     deadline = math.inf if time_limit is None else start + time_limit
@@ -458,7 +467,7 @@ def solve_labelling(
     data: _Data | None = None
     target = max(best_units + 1, n)
     created = kept = rounds = 0
-    need = table_bytes(n)
+    need = table_bytes(n, threads)
     peak = 0  # what was held: nothing until the tables are built
     status = "optimal"
     # first the every-tour relaxation (well under a second; the tables take up to a minute): it
@@ -475,10 +484,14 @@ def solve_labelling(
     else:
         data = _data(inst, threads)
         peak = need
-        if best is not None and root_upper_bound(inst, data) <= best_units:
+        root = root_upper_bound(inst, data)
+        if best is not None and root <= best_units:
             status = "optimal_root"  # milliseconds: the incumbent already meets the root bound
         elif time.perf_counter() > deadline:
             status = "time_limit"
+        elif schedule == "descend":
+            target = max(root, n)
+    proved_below = None  # descend: the lowest target proved unreachable so far
     pool = ThreadPoolExecutor(threads) if threads > 1 and data is not None else None
     try:
         while data is not None and status == "optimal":
@@ -503,12 +516,26 @@ def solve_labelling(
                     more = _check_plan(inst, res.tour, alloc.sigma)
                     if more is not None and more > best_units:
                         best, best_units = (res.tour, alloc.sigma), more
+                if schedule == "descend":
+                    # every target above was proved unreachable (the first by the root bound)
+                    if best_units > target:
+                        raise RuntimeError(
+                            f"labelling: a plan of {best_units} units above the proved bound "
+                            f"{target} on {inst.name}; this is a bug"
+                        )
+                    target = best_units + 1  # proved unreachable before (or by the root)
+                    stats["target_proved_infeasible"] = target
+                    break
                 target = best_units + 1
                 if relaxed.bound is not None and best_units >= relaxed.bound:
                     status = "optimal_relaxation"  # the new plan meets the relaxation
                     break
                 continue
             if res.status == "proved":
+                if schedule == "descend" and target - 1 > max(best_units, n - 1):
+                    proved_below = target
+                    target -= 1
+                    continue
                 stats["target_proved_infeasible"] = target
                 status = "optimal" if best is not None else "infeasible"
             else:
@@ -527,6 +554,9 @@ def solve_labelling(
     else:
         stats["target_proved_infeasible"] = None
         upper, stats["upper_bound_source"] = stopped_upper_bound(inst, data)
+        if proved_below is not None and proved_below - 1 < upper:
+            upper, stats["upper_bound_source"] = proved_below - 1, "search"
+            stats["lowest_target_proved_infeasible"] = proved_below
         if best is not None and upper < best_units:
             raise RuntimeError(f"labelling: bound {upper} below a feasible plan on {inst.name}")
         if best is not None and upper == best_units:

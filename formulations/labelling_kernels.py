@@ -22,45 +22,132 @@ import numpy as np
 from grassland.core.tours import hk_index, prefix_popcount
 
 
+@numba.njit(cache=True)
+def layer_ranks(n: int) -> np.ndarray:
+    """``rank[mask]``: the position of ``mask`` among the masks of its popcount, in increasing
+    order (the order :func:`_next_same_popcount` walks them in)."""
+    rank = np.empty(1 << n, dtype=np.int32)
+    seen = np.zeros(n + 1, dtype=np.int64)
+    for m in range(1 << n):
+        c = 0
+        x = m
+        while x:
+            x &= x - 1
+            c += 1
+        rank[m] = seen[c]
+        seen[c] += 1
+    return rank
+
+
+@numba.njit(cache=True, inline="always")
+def _next_same_popcount(z: int) -> int:
+    """The next larger integer with the same number of set bits (Gosper's hack)."""
+    c = z & -z
+    r = z + c
+    return (((r ^ z) >> 2) // c) | r
+
+
+@numba.njit(cache=True, inline="always")
+def _slot_out(z: int, j: int) -> int:
+    """Slot of area ``j`` (not in ``z``) among the areas outside ``z``, in increasing order."""
+    x = ~z & ((1 << j) - 1)
+    c = 0
+    while x:
+        x &= x - 1
+        c += 1
+    return c
+
+
 @numba.njit(cache=True, nogil=True)
 def load_path_table(
-    dist: np.ndarray, q: np.ndarray, n: int, mass: float, load: float, out: np.ndarray
+    dist: np.ndarray,
+    q: np.ndarray,
+    n: int,
+    mass: float,
+    load: float,
+    rank: np.ndarray,
+    out: np.ndarray,
+    shrink: float,
 ) -> None:
     """``out[R]``: least ``sum_legs d (M + load + seeds of R still ahead)^1.5``.
 
     Over every path from the base through exactly the areas ``R`` with one unit each (the leg
-    on to the suffix is not included). ``O(2^n n^2)``.
+    on to the suffix is not included). ``O(2^n n^2)`` time. The dynamic programme goes layer by
+    layer (``|Z|`` areas): ``go[Z, j]``, the least cost from area ``j`` (not in ``Z``) through all
+    of ``Z``, is kept for two layers only (float64, about ``2 C(n, n/2) n/2`` entries: 1.1 GB at
+    ``n = 25`` instead of ``2^n n``); ``rank`` is :func:`layer_ranks`. Entries are multiplied
+    by ``shrink`` before they are stored in ``out`` (``1 - 2^-23`` for a float32 ``out``: the
+    stored value never exceeds the double-precision one, so it stays a lower bound).
     """
-    full = 1 << n
-    qs = np.zeros(full)
-    for z in range(1, full):
-        low = z & -z
-        i = 0
-        while (low >> i) != 1:
-            i += 1
-        qs[z] = qs[z ^ low] + q[i]
-    go = np.zeros((full, n))  # go[Z, j]: from area j (not in Z) through all of Z
+    width = 1
+    c = 1
+    for k in range(1, n + 1):  # the largest layer: max_k C(n, k) (n - k)
+        c = c * (n - k + 1) // k
+        if c * (n - k) > width:
+            width = c * (n - k)
+    prev = np.zeros(max(width, n))
+    cur = np.zeros(max(width, n))
+    vals = np.empty(n)
+    hs = np.empty(n, dtype=np.int64)
     lb = mass + load
     out[0] = 0.0
-    for z in range(1, full):
-        pz = (lb + qs[z]) * np.sqrt(lb + qs[z])
-        for j in range(n):
-            if (z >> j) & 1:
-                continue
-            best = np.inf
+    for j in range(n):  # layer 0: from j through nothing
+        prev[j] = 0.0
+    for k in range(1, n + 1):
+        z = (1 << k) - 1
+        top = 1 << n
+        while z < top:
+            qs = 0.0
+            nh = 0
             for h in range(n):
                 if (z >> h) & 1:
-                    v = dist[j + 1, h + 1] * pz + go[z ^ (1 << h), h]
+                    qs += q[h]
+                    zh = z ^ (1 << h)
+                    vals[nh] = prev[rank[zh] * (n - k + 1) + _slot_out(zh, h)]
+                    hs[nh] = h
+                    nh += 1
+            pz = (lb + qs) * np.sqrt(lb + qs)
+            row = rank[z] * (n - k)
+            t = 0
+            for j in range(n):
+                if (z >> j) & 1:
+                    continue
+                best = np.inf
+                for a in range(nh):
+                    v = dist[j + 1, hs[a] + 1] * pz + vals[a]
                     if v < best:
                         best = v
-            go[z, j] = best
-        best = np.inf
-        for h in range(n):
-            if (z >> h) & 1:
-                v = dist[0, h + 1] * pz + go[z ^ (1 << h), h]
+                cur[row + t] = best
+                t += 1
+            best = np.inf
+            for a in range(nh):
+                v = dist[0, hs[a] + 1] * pz + vals[a]
                 if v < best:
                     best = v
-        out[z] = best
+            out[z] = best * shrink
+            if z == top - 1:
+                break
+            z = _next_same_popcount(z)
+        prev, cur = cur, prev
+
+
+def table_dtype(n: int) -> type:
+    """float64 tables up to ``FLOAT64_MAX_AREAS`` areas, float32 (rounded down) above."""
+    return np.float64 if n <= FLOAT64_MAX_AREAS else np.float32
+
+
+#: Up to this many areas the tables are float64; above, float32 (half the memory).
+FLOAT64_MAX_AREAS = 21
+
+
+def load_path_scratch_bytes(n: int) -> int:
+    """Memory one :func:`load_path_table` call needs beside its output: two float64 layers."""
+    width = 1
+    c = 1
+    for k in range(1, n + 1):
+        c = c * (n - k + 1) // k
+        width = max(width, c * (n - k))
+    return 2 * 8 * max(width, n)
 
 
 def load_path_tables(
@@ -69,14 +156,19 @@ def load_path_tables(
     """:func:`load_path_table` for every load of ``loads`` (rows), on ``threads`` threads."""
     from concurrent.futures import ThreadPoolExecutor
 
-    tab = np.zeros((loads.shape[0], 1 << n))
+    dtype = table_dtype(n)
+    shrink = 1.0 if dtype == np.float64 else 1.0 - 2.0**-23
+    tab = np.zeros((loads.shape[0], 1 << n), dtype=dtype)
+    if loads.shape[0] == 0:
+        return tab
+    rank = layer_ranks(n)
     if threads <= 1:
         for b in range(loads.shape[0]):
-            load_path_table(dist, q, n, mass, float(loads[b]), tab[b])
+            load_path_table(dist, q, n, mass, float(loads[b]), rank, tab[b], shrink)
         return tab
     with ThreadPoolExecutor(threads) as pool:
         futures = [
-            pool.submit(load_path_table, dist, q, n, mass, float(loads[b]), tab[b])
+            pool.submit(load_path_table, dist, q, n, mass, float(loads[b]), rank, tab[b], shrink)
             for b in range(loads.shape[0])
         ]
         for f in futures:
@@ -451,6 +543,10 @@ def expand(
                                     acc += seg_len[j] * sz
                                     price[j] = r_u[j] + r_q[j] * acc
                                 lb2 = e2 + u_rest + k * base2
+                                if path > rad:
+                                    # the one-unit flight is at least ``path`` (table) on any
+                                    # order; the extras' increment sits on top of it
+                                    lb2 += k * (path - rad)
                                 lb2 += extras_bound(need, price, r_ec, r, cost, room)
                                 if lb2 > prune_limit:
                                     continue

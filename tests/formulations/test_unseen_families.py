@@ -64,7 +64,7 @@ def test_memory_guard_inside_the_search_keeps_a_valid_bound() -> None:
     res = solve_labelling(inst, None, memory_limit_gb=limit_gb)
     st, ex = res.stats, res.exact
     assert ex.status == "memory_limit"
-    assert st["upper_bound_source"] in ("root", "relaxation")
+    assert st["upper_bound_source"] in ("root", "relaxation", "search")
     optimum = full.exact.upper_bound
     assert ex.lower_bound <= optimum <= ex.upper_bound
     assert evaluate(inst, res.tour, res.sigma).feasible
