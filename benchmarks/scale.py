@@ -10,7 +10,9 @@
 * ``python -m benchmarks.scale table`` (and :func:`run`, the ``make bench`` part) writes
   ``results/bench/scale.md`` and ``scale_summary.csv``: run time and gap against N, the fitted
   run-time exponent, and where each method stops being useful.
-* ``python -m benchmarks.scale select`` measures the candidate families (docs/families.md).
+* ``python -m benchmarks.scale select`` measures the candidate families (docs/families.md);
+  ``python -m benchmarks.scale select-table [CSV]`` prints that page's mean-gap table from the
+  CSV it wrote.
 
 Gaps are to the best upper bound of ``results/exact/`` (the proven optimum where there is one,
 otherwise the bound of the exact solver: the tighter of the labelling's root bound and the convex
@@ -510,6 +512,82 @@ def select(out_path: Path, families: tuple[str, ...], n: int, seeds: tuple[int, 
     return pd.DataFrame(rows)
 
 
+#: The columns of a ``select`` CSV that :func:`select_table` reads.
+SELECT_COLUMNS = ("family", "instance", "n", "greedy", "chapbilm", "coop-dp", "optimum", "status")
+#: The select methods as the docs' table names them.
+SELECT_METHODS = (("greedy", "greedy"), ("chapbilm", "CHAPBILM"), ("coop-dp", "coop-dp"))
+#: The count columns of :func:`select_table`, in the docs' order.
+SELECT_COUNTS = ("chapbilm_beats_greedy", "greedy_beats_chapbilm", "coop_dp_optimal")
+
+
+def read_select(path: Path) -> pd.DataFrame:
+    """A ``select`` CSV; a missing, empty or foreign file exits with one message (no traceback)."""
+    try:
+        frame = pd.read_csv(path)
+    except FileNotFoundError:
+        raise SystemExit(f"{path}: no such file (write it with `python -m benchmarks.scale "
+                         "select --out ...`)") from None  # fmt: skip
+    except (OSError, ValueError) as exc:  # pandas' EmptyDataError and ParserError are ValueErrors
+        raise SystemExit(f"{path}: not a readable CSV ({exc})") from None
+    missing = [c for c in SELECT_COLUMNS if c not in frame.columns]
+    if missing:
+        raise SystemExit(f"{path}: not a select CSV (missing column(s) {', '.join(missing)})")
+    return frame
+
+
+def select_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per family (in the frame's order): the proven instances, their mean ``n``, each method's
+    mean gap to the optimum (%), and the counts of instances where CHAPBILM restores more than
+    ``greedy``, fewer, and where coop-dp is optimal.
+
+    Only instances whose optimum was proven (``status == "optimal"``) count: an unproved
+    instance's ``optimum`` is an upper bound, and its gaps would mix the bound's looseness in.
+    A method without a feasible plan (empty ``restored``) counts as a 100 % gap.
+    """
+    missing = [c for c in SELECT_COLUMNS if c not in frame.columns]
+    if missing:
+        raise ValueError(f"not a select CSV: missing column(s) {', '.join(missing)}")
+    rows = []
+    for fam, part in frame.groupby("family", sort=False):
+        proven = part[part["status"] == "optimal"]
+        opt = proven["optimum"].astype(float)
+        got = {alg: proven[alg].astype(float).fillna(0.0) for alg, _ in SELECT_METHODS}
+        row: dict[str, Any] = {
+            "family": fam,
+            "instances": len(proven),
+            "unproved": len(part) - len(proven),
+            "mean_n": float(proven["n"].mean()) if len(proven) else float("nan"),
+        }
+        for alg, _ in SELECT_METHODS:
+            row[f"gap_{alg}_pct"] = (
+                float((100 * (opt - got[alg]) / opt).mean()) if len(proven) else float("nan")
+            )
+        row["chapbilm_beats_greedy"] = int((got["chapbilm"] > got["greedy"]).sum())
+        row["greedy_beats_chapbilm"] = int((got["greedy"] > got["chapbilm"]).sum())
+        row["coop_dp_optimal"] = int((got["coop-dp"] == opt).sum())
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def select_markdown(frame: pd.DataFrame) -> str:
+    """The docs' table "Mean gap to the optimum (%)" of a ``select`` CSV (:func:`select_table`),
+    gaps to two decimals; a last line counts the instances left out as unproved."""
+    table = select_table(frame)
+    head = ["family", "instances", "mean n"] + [name for _, name in SELECT_METHODS] + [
+        "CHAPBILM > greedy", "greedy > CHAPBILM", "coop-dp optimal"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|:--|" + "--:|" * (len(head) - 1)]
+    for r in table.to_dict("records"):
+        name = "paper (generator)" if r["family"] == "paper" else str(r["family"])
+        cells = [name, str(r["instances"]), f"{round(r['mean_n'], 1):g}"]
+        cells += [f"{r[f'gap_{alg}_pct']:.2f}" for alg, _ in SELECT_METHODS]
+        cells += [str(r[k]) for k in SELECT_COUNTS]
+        lines.append("| " + " | ".join(cells) + " |")
+    left = int(table["unproved"].sum())
+    lines += ["", f"{int(table['instances'].sum())} of {len(frame)} instances proven optimal; "
+              f"{left} unproved left out."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.scale")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -544,6 +622,9 @@ def main(argv: list[str] | None = None) -> int:
     s.add_argument("--seeds", default="1,2")
     s.add_argument("--time-limit", type=float, default=120.0)
     s.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "families_select.csv")
+    st = sub.add_parser("select-table", help="the docs' mean-gap table of a select CSV")
+    st.add_argument("csv", nargs="?", type=Path,
+                    default=ROOT / "results" / "bench" / "families_select_n15.csv")  # fmt: skip
     args = p.parse_args(argv)
     if args.cmd == "references":
         references(
@@ -563,6 +644,8 @@ def main(argv: list[str] | None = None) -> int:
                    tuple(int(v) for v in args.seeds.split(",")))  # fmt: skip
     elif args.cmd == "table":
         print(write_table(args.runs, ROOT / "results" / "exact", args.out_dir).to_string())
+    elif args.cmd == "select-table":
+        print(select_markdown(read_select(args.csv)), end="")
     else:
         select(args.out, tuple(args.families.split(",")), args.n,
                tuple(int(v) for v in args.seeds.split(",")), args.time_limit)  # fmt: skip
