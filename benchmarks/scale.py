@@ -537,8 +537,9 @@ def read_select(path: Path) -> pd.DataFrame:
 
 def select_table(frame: pd.DataFrame) -> pd.DataFrame:
     """Per family (in the frame's order): the proven instances, their mean ``n``, each method's
-    mean gap to the optimum (%), and the counts of instances where CHAPBILM restores more than
-    ``greedy``, fewer, and where coop-dp is optimal.
+    mean gap to the optimum (%) and its standard error over the instances (``sem_<method>_pct``),
+    and the counts of instances where CHAPBILM restores more than ``greedy``, fewer, and where
+    coop-dp is optimal.
 
     Only instances whose optimum was proven (``status == "optimal"``) count: an unproved
     instance's ``optimum`` is an upper bound, and its gaps would mix the bound's looseness in.
@@ -559,9 +560,10 @@ def select_table(frame: pd.DataFrame) -> pd.DataFrame:
             "mean_n": float(proven["n"].mean()) if len(proven) else float("nan"),
         }
         for alg, _ in SELECT_METHODS:
-            row[f"gap_{alg}_pct"] = (
-                float((100 * (opt - got[alg]) / opt).mean()) if len(proven) else float("nan")
-            )
+            gap = 100 * (opt - got[alg]) / opt
+            row[f"gap_{alg}_pct"] = float(gap.mean()) if len(proven) else float("nan")
+            # the spread over the instances: std / sqrt(instances), NaN below two instances
+            row[f"sem_{alg}_pct"] = float(gap.sem()) if len(proven) > 1 else float("nan")
         row["chapbilm_beats_greedy"] = int((got["chapbilm"] > got["greedy"]).sum())
         row["greedy_beats_chapbilm"] = int((got["greedy"] > got["chapbilm"]).sum())
         row["coop_dp_optimal"] = int((got["coop-dp"] == opt).sum())
@@ -571,7 +573,8 @@ def select_table(frame: pd.DataFrame) -> pd.DataFrame:
 
 def select_markdown(frame: pd.DataFrame) -> str:
     """The docs' table "Mean gap to the optimum (%)" of a ``select`` CSV (:func:`select_table`),
-    gaps to two decimals; a last line counts the instances left out as unproved."""
+    gaps to two decimals; a last line counts the instances left out as unproved and gives the
+    range over the families of each method's standard error."""
     table = select_table(frame)
     head = ["family", "instances", "mean n"] + [name for _, name in SELECT_METHODS] + [
         "CHAPBILM > greedy", "greedy > CHAPBILM", "coop-dp optimal"]  # fmt: skip
@@ -583,8 +586,13 @@ def select_markdown(frame: pd.DataFrame) -> str:
         cells += [str(r[k]) for k in SELECT_COUNTS]
         lines.append("| " + " | ".join(cells) + " |")
     left = int(table["unproved"].sum())
+    sems = ", ".join(
+        f"{name} {table[f'sem_{alg}_pct'].min():.2f}-{table[f'sem_{alg}_pct'].max():.2f}"
+        for alg, name in SELECT_METHODS
+    )
     lines += ["", f"{int(table['instances'].sum())} of {len(frame)} instances proven optimal; "
-              f"{left} unproved left out."]  # fmt: skip
+              f"{left} unproved left out. Standard error of a family's mean gap (std over its "
+              f"instances / sqrt(instances)), points: {sems}."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
