@@ -12,7 +12,8 @@
   run-time exponent, and where each method stops being useful.
 * ``python -m benchmarks.scale select`` measures the candidate families (docs/families.md);
   ``python -m benchmarks.scale select-table [CSV]`` prints that page's mean-gap table from the
-  CSV it wrote.
+  CSV it wrote; ``select-seeds`` re-runs CHAPBILM over seeds on those instances and
+  ``select-table --seeds SEEDS_CSV`` prints the seed spread.
 
 Gaps are to the best upper bound of ``results/exact/`` (the proven optimum where there is one,
 otherwise the bound of the exact solver: the tighter of the labelling's root bound and the convex
@@ -36,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from grassland.app.records import RunRecord
+from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import FAMILY_SETS, SCENARIOS, generate_set
 from grassland.core.instance import Instance, read_instance
@@ -474,6 +476,17 @@ def run(out_dir: Path, quick: bool = False) -> None:
 # --- family selection -----------------------------------------------------------------------
 
 
+def select_instance(family: str, side: int, size: int, seed: int) -> Instance:
+    """A candidate instance of ``select``: ``paper`` is the paper's generator, the rest
+    :func:`~grassland.core.families.generate_family` (``size`` areas in the file)."""
+    from grassland.core.families import generate_family
+    from grassland.core.generator import generate
+
+    if family == "paper":
+        return generate(side, size, seed, "paper")
+    return generate_family(family, side, size, seed)
+
+
 def select(out_path: Path, families: tuple[str, ...], n: int, seeds: tuple[int, ...],
            time_limit: float) -> pd.DataFrame:  # fmt: skip
     """Greedy, CHAPBILM and coop-dp against the labelling's optimum on candidate families.
@@ -483,16 +496,12 @@ def select(out_path: Path, families: tuple[str, ...], n: int, seeds: tuple[int, 
     """
     from grassland.formulations.labelling import solve_labelling
 
-    from grassland.core.families import generate_family
-    from grassland.core.generator import generate
-
     rows = []
     for fam in families:
         size = 2 * n if fam in ("open", "hard") else n
         for side in SCENARIOS:
             for seed in seeds:
-                inst = (generate(side, size, seed, "paper") if fam == "paper"
-                        else generate_family(fam, side, size, seed))  # fmt: skip
+                inst = select_instance(fam, side, size, seed)
                 row: dict[str, Any] = {"family": fam, "instance": inst.name, "n": inst.n}
                 best: tuple[int, Any] = (-1, None)
                 for alg in ("greedy", "chapbilm", "coop-dp"):
@@ -520,19 +529,25 @@ SELECT_METHODS = (("greedy", "greedy"), ("chapbilm", "CHAPBILM"), ("coop-dp", "c
 SELECT_COUNTS = ("chapbilm_beats_greedy", "greedy_beats_chapbilm", "coop_dp_optimal")
 
 
-def read_select(path: Path) -> pd.DataFrame:
-    """A ``select`` CSV; a missing, empty or foreign file exits with one message (no traceback)."""
+def read_csv_of(path: Path, columns: tuple[str, ...], kind: str) -> pd.DataFrame:
+    """A CSV written by ``python -m benchmarks.scale <kind>``; a missing, empty or foreign file
+    exits with one message (no traceback)."""
     try:
         frame = pd.read_csv(path)
     except FileNotFoundError:
         raise SystemExit(f"{path}: no such file (write it with `python -m benchmarks.scale "
-                         "select --out ...`)") from None  # fmt: skip
+                         f"{kind} --out ...`)") from None  # fmt: skip
     except (OSError, ValueError) as exc:  # pandas' EmptyDataError and ParserError are ValueErrors
         raise SystemExit(f"{path}: not a readable CSV ({exc})") from None
-    missing = [c for c in SELECT_COLUMNS if c not in frame.columns]
+    missing = [c for c in columns if c not in frame.columns]
     if missing:
-        raise SystemExit(f"{path}: not a select CSV (missing column(s) {', '.join(missing)})")
+        raise SystemExit(f"{path}: not a {kind} CSV (missing column(s) {', '.join(missing)})")
     return frame
+
+
+def read_select(path: Path) -> pd.DataFrame:
+    """A ``select`` CSV (:func:`read_csv_of`)."""
+    return read_csv_of(path, SELECT_COLUMNS, "select")
 
 
 def select_table(frame: pd.DataFrame) -> pd.DataFrame:
@@ -596,6 +611,105 @@ def select_markdown(frame: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
+def select_seeds(select_path: Path, out_path: Path, seeds: tuple[int, ...],
+                 algorithm: str = "chapbilm") -> pd.DataFrame:  # fmt: skip
+    """``algorithm`` once per seed on every instance of a ``select`` CSV, against its optimum.
+
+    The instances are regenerated from their names (the generator is deterministic; a name or
+    size that does not match the CSV's row stops the run). One row per (instance, seed), the
+    file rewritten after each instance. The CSV's own run (seed 1) must come back the same.
+    """
+    frame = read_select(select_path)
+    rows: list[dict[str, Any]] = []
+    for rec in frame.to_dict("records"):
+        try:  # the name carries scenario, size and seed; the family column the generator
+            _, side, size, seed = str(rec["instance"]).split("-")
+            inst = select_instance(str(rec["family"]), int(side[1:]), int(size[1:]),
+                                   int(seed[1:]))  # fmt: skip
+        except (ValueError, InputError) as exc:
+            raise SystemExit(f"{select_path}: {rec['instance']}: not a select instance ({exc})"
+                             ) from None  # fmt: skip
+        if inst.name != rec["instance"] or inst.n != rec["n"]:
+            raise SystemExit(f"{select_path}: {rec['instance']} does not regenerate "
+                             f"(got {inst.name}, n = {inst.n})")  # fmt: skip
+        for s in seeds:
+            r, _ = run_one(inst, algorithm, s)
+            same = (pd.isna(rec[algorithm]) and r["restored"] is None) or (
+                r["restored"] == rec.get(algorithm))  # fmt: skip
+            if s == 1 and algorithm in frame.columns and not same:
+                raise SystemExit(f"{inst.name}: {algorithm} seed 1 restored {r['restored']}, "
+                                 f"the select CSV says {rec[algorithm]}")  # fmt: skip
+            rows.append({"family": rec["family"], "instance": inst.name, "n": inst.n,
+                         "algorithm": algorithm, "seed": s, "restored": r["restored"],
+                         "cpu_s": r["cpu_s"], "optimum": rec["optimum"],
+                         "status": rec["status"]})  # fmt: skip
+        print(f"[{load()}] {inst.name}: {[x['restored'] for x in rows[-len(seeds):]]} "
+              f"(optimum {rec['optimum']}, {rec['status']})", flush=True)
+        atomic_write_text(out_path, pd.DataFrame(rows).to_csv(index=False))
+    return pd.DataFrame(rows)
+
+
+#: The columns of a ``select-seeds`` CSV that :func:`seeds_table` reads.
+SEEDS_COLUMNS = ("family", "instance", "seed", "restored", "optimum", "status")
+
+
+def seeds_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per family (in the frame's order), over its proven instances: the family's mean gap to the
+    optimum (%) for each seed, summarised as the mean over the seeds, the lowest and highest
+    seed, and seed 1's; and the share of runs at the optimum. No plan counts as a 100 % gap."""
+    missing = [c for c in SEEDS_COLUMNS if c not in frame.columns]
+    if missing:
+        raise ValueError(f"not a select-seeds CSV: missing column(s) {', '.join(missing)}")
+    proven = frame[frame["status"] == "optimal"].copy()
+    opt = proven["optimum"].astype(float)
+    proven["gap"] = 100 * (opt - proven["restored"].astype(float).fillna(0.0)) / opt
+    rows = []
+    for fam, part in proven.groupby("family", sort=False):
+        per_seed = part.groupby("seed")["gap"].mean()
+        rows.append({
+            "family": fam,
+            "instances": part["instance"].nunique(),
+            "seeds": len(per_seed),
+            "mean_gap_pct": float(per_seed.mean()),
+            "min_seed_gap_pct": float(per_seed.min()),
+            "max_seed_gap_pct": float(per_seed.max()),
+            "seed1_gap_pct": float(per_seed.get(1, float("nan"))),
+            "at_optimum": float((part["gap"] == 0).mean()),
+        })  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def seeds_markdown(frame: pd.DataFrame) -> str:
+    """:func:`seeds_table` as the markdown table of docs/families.md."""
+    table = seeds_table(frame)
+    alg = ", ".join(sorted(str(a) for a in frame["algorithm"].unique())) if (
+        "algorithm" in frame.columns) else "the algorithm"  # fmt: skip
+    head = ["family", "instances", "seeds", f"{alg} mean gap %", "lowest seed", "highest seed",
+            "seed 1", "runs at the optimum"]  # fmt: skip
+    lines = ["| " + " | ".join(head) + " |", "|:--|" + "--:|" * (len(head) - 1)]
+    for r in table.to_dict("records"):
+        name = "paper (generator)" if r["family"] == "paper" else str(r["family"])
+        cells = [name, str(r["instances"]), str(r["seeds"])]
+        cells += [f"{r[k]:.2f}" for k in ("mean_gap_pct", "min_seed_gap_pct",
+                                          "max_seed_gap_pct", "seed1_gap_pct")]  # fmt: skip
+        cells.append(f"{100 * r['at_optimum']:.0f} %")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _seed_list(text: str) -> tuple[int, ...]:
+    """``--seeds``: comma-separated non-negative integers (argparse turns the error into one
+    usage message)."""
+    try:
+        seeds = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        msg = f"expected comma-separated integers, got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"expected non-negative seeds, got {text!r}")
+    return seeds
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.scale")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -633,6 +747,16 @@ def main(argv: list[str] | None = None) -> int:
     st = sub.add_parser("select-table", help="the docs' mean-gap table of a select CSV")
     st.add_argument("csv", nargs="?", type=Path,
                     default=ROOT / "results" / "bench" / "families_select_n15.csv")  # fmt: skip
+    st.add_argument("--seeds", action="store_true",
+                    help="CSV is a select-seeds file: print the seed-spread table")  # fmt: skip
+    ss = sub.add_parser("select-seeds", help="one algorithm over seeds on a select CSV")
+    ss.add_argument("--select", type=Path,
+                    default=ROOT / "results" / "bench" / "families_select_n15.csv")  # fmt: skip
+    ss.add_argument("--seeds", type=_seed_list, default=tuple(range(1, 11)),
+                    help="comma-separated seeds (default 1-10)")  # fmt: skip
+    ss.add_argument("--algorithm", default="chapbilm")
+    ss.add_argument("--out", type=Path,
+                    default=ROOT / "results" / "bench" / "families_select_n15_seeds.csv")
     args = p.parse_args(argv)
     if args.cmd == "references":
         references(
@@ -653,7 +777,13 @@ def main(argv: list[str] | None = None) -> int:
     elif args.cmd == "table":
         print(write_table(args.runs, ROOT / "results" / "exact", args.out_dir).to_string())
     elif args.cmd == "select-table":
-        print(select_markdown(read_select(args.csv)), end="")
+        if args.seeds:
+            print(seeds_markdown(read_csv_of(args.csv, SEEDS_COLUMNS, "select-seeds")), end="")
+        else:
+            print(select_markdown(read_select(args.csv)), end="")
+    elif args.cmd == "select-seeds":
+        out = select_seeds(args.select, args.out, args.seeds, args.algorithm)
+        print(seeds_markdown(out), end="")
     else:
         select(args.out, tuple(args.families.split(",")), args.n,
                tuple(int(v) for v in args.seeds.split(",")), args.time_limit)  # fmt: skip

@@ -10,7 +10,15 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from benchmarks.scale import read_select, select_markdown, select_table
+from benchmarks.scale import (
+    read_select,
+    seeds_markdown,
+    seeds_table,
+    select_instance,
+    select_markdown,
+    select_seeds,
+    select_table,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -98,3 +106,70 @@ def test_select_table_bad_input_is_one_message(tmp_path: Path, content: str | No
     assert out.returncode != 0 and out.stdout == ""
     assert "Traceback" not in out.stderr and out.stderr.count("\n") == 1
     assert str(path) in out.stderr
+
+
+def _seeds_frame() -> pd.DataFrame:
+    """`paper`: two proven instances and one unproved, seeds 1 and 2; `seedcap`: one instance,
+    seed 2 without a plan."""
+    rows = [
+        ("paper", "p1", 1, 20, 20, "optimal"), ("paper", "p1", 2, 18, 20, "optimal"),
+        ("paper", "p2", 1, 9, 10, "optimal"), ("paper", "p2", 2, 10, 10, "optimal"),
+        ("paper", "p3", 1, 1, 50, "time_limit"), ("paper", "p3", 2, 1, 50, "time_limit"),
+        ("seedcap", "s1", 1, 10, 10, "optimal"), ("seedcap", "s1", 2, None, 10, "optimal"),
+    ]  # fmt: skip
+    cols = ["family", "instance", "seed", "restored", "optimum", "status"]
+    frame = pd.DataFrame(rows, columns=cols)
+    frame["algorithm"] = "chapbilm"
+    return frame
+
+
+def test_seeds_table_by_hand() -> None:
+    t = seeds_table(_seeds_frame()).set_index("family")
+    paper, seedcap = t.loc["paper"], t.loc["seedcap"]
+    # paper, p3 left out: seed 1 gaps (0, 10) -> 5 %, seed 2 (10, 0) -> 5 %
+    assert (paper["instances"], paper["seeds"]) == (2, 2)
+    assert paper["mean_gap_pct"] == pytest.approx(5.0)
+    assert paper["min_seed_gap_pct"] == pytest.approx(5.0)
+    assert paper["max_seed_gap_pct"] == pytest.approx(5.0)
+    assert paper["at_optimum"] == pytest.approx(0.5)
+    # seedcap: seed 1 at the optimum, seed 2 no plan (100 %)
+    assert seedcap["mean_gap_pct"] == pytest.approx(50.0)
+    assert (seedcap["min_seed_gap_pct"], seedcap["max_seed_gap_pct"]) == (0.0, 100.0)
+    assert seedcap["seed1_gap_pct"] == 0.0 and seedcap["at_optimum"] == pytest.approx(0.5)
+    md = seeds_markdown(_seeds_frame())
+    assert "| seedcap | 1 | 2 | 50.00 | 0.00 | 100.00 | 0.00 | 50 % |" in md
+    assert "chapbilm mean gap %" in md
+
+
+def test_seeds_table_refuses_a_select_csv() -> None:
+    with pytest.raises(ValueError, match="missing column"):
+        seeds_table(_frame())
+
+
+def test_select_seeds_regenerates_and_checks_seed_1(tmp_path: Path) -> None:
+    """``select-seeds`` regenerates the select CSV's instances by name and stops when the CSV's
+    own run does not come back (greedy: deterministic and instant)."""
+    from grassland.app import algorithms
+    from grassland.core.evaluator import evaluate
+
+    inst = select_instance("seedcap", 500, 6, 1)
+    res = algorithms.run("greedy", inst, seed=1)
+    assert res.tour is not None and res.sigma is not None
+    restored = evaluate(inst, res.tour, res.sigma).restored
+    row = {"family": "seedcap", "instance": inst.name, "n": inst.n, "greedy": restored,
+           "chapbilm": restored, "coop-dp": restored, "optimum": restored + 2,
+           "status": "optimal"}  # fmt: skip
+    path, out = tmp_path / "select.csv", tmp_path / "seeds.csv"
+    pd.DataFrame([row]).to_csv(path, index=False)
+    got = select_seeds(path, out, (1, 2), algorithm="greedy")
+    assert list(got["seed"]) == [1, 2] and list(got["restored"]) == [restored, restored]
+    assert pd.read_csv(out).equals(got)
+    t = seeds_table(got)
+    assert t.loc[0, "mean_gap_pct"] == pytest.approx(100 * 2 / (restored + 2))
+
+    pd.DataFrame([{**row, "greedy": restored + 1}]).to_csv(path, index=False)
+    with pytest.raises(SystemExit, match="seed 1 restored"):
+        select_seeds(path, out, (1,), algorithm="greedy")
+    pd.DataFrame([{**row, "instance": "seedcap-s500-n7-i1"}]).to_csv(path, index=False)
+    with pytest.raises(SystemExit, match="does not regenerate"):
+        select_seeds(path, out, (1,), algorithm="greedy")
