@@ -82,16 +82,24 @@ def test_select_table_refuses_a_foreign_frame() -> None:
         select_table(_frame().drop(columns=["optimum"]))
 
 
-def test_docs_table_is_the_committed_csv() -> None:
-    """docs/families.md's N = 15 table is what select-table prints from the committed CSV."""
+def test_docs_tables_are_the_committed_csvs() -> None:
+    """docs/families.md's four selection tables (N = 15 and 12, then CHAPBILM over seeds at
+    N = 15 and 12) are what ``select-table`` prints from the committed CSVs."""
     doc = (ROOT / "docs" / "families.md").read_text()
-    part = doc.split("Mean gap to the optimum (%), N = 15", 1)[1]
-    table = re.search(r"\n(\|.*\|\n)+", part)
-    assert table is not None
-    in_doc = table.group(0).strip().splitlines()
-    csv = ROOT / "results" / "bench" / "families_select_n15.csv"
-    printed = select_markdown(read_select(csv)).splitlines()
-    assert in_doc == printed[: len(in_doc)] and printed[len(in_doc)] == ""
+    part = doc.split("## The measurement that picked them", 1)[1].split("\n## Verdict", 1)[0]
+    in_doc = [t.strip().splitlines() for t in re.findall(r"\n(?:\|.*\|\n)+", part)]
+    bench = ROOT / "results" / "bench"
+    printed = [
+        select_markdown(read_select(bench / "families_select_n15.csv")),
+        select_markdown(read_select(bench / "families_select_n12.csv")),
+        seeds_markdown(pd.read_csv(bench / "families_select_n15_seeds.csv")),
+        seeds_markdown(pd.read_csv(bench / "families_select_n12_seeds.csv")),
+    ]
+    assert len(in_doc) == len(printed)
+    for table, text in zip(in_doc, printed, strict=True):
+        lines = text.splitlines()
+        assert table == lines[: len(table)]
+        assert len(lines) == len(table) or lines[len(table)] == ""
 
 
 @pytest.mark.parametrize("content", [None, "", "a,b\n1,2\n"])
