@@ -619,7 +619,13 @@ def select_seeds(select_path: Path, out_path: Path, seeds: tuple[int, ...],
     size that does not match the CSV's row stops the run). One row per (instance, seed), the
     file rewritten after each instance. The CSV's own run (seed 1) must come back the same.
     """
+    from grassland.app import algorithms
+
     frame = read_select(select_path)
+    try:
+        algorithms.get(algorithm)
+    except InputError as exc:
+        raise SystemExit(str(exc)) from None
     rows: list[dict[str, Any]] = []
     for rec in frame.to_dict("records"):
         try:  # the name carries scenario, size and seed; the family column the generator
@@ -634,8 +640,8 @@ def select_seeds(select_path: Path, out_path: Path, seeds: tuple[int, ...],
                              f"(got {inst.name}, n = {inst.n})")  # fmt: skip
         for s in seeds:
             r, _ = run_one(inst, algorithm, s)
-            same = (pd.isna(rec[algorithm]) and r["restored"] is None) or (
-                r["restored"] == rec.get(algorithm))  # fmt: skip
+            ran = rec.get(algorithm)  # the select CSV's own run, if it has one
+            same = r["restored"] == ran or (r["restored"] is None and pd.isna(ran))
             if s == 1 and algorithm in frame.columns and not same:
                 raise SystemExit(f"{inst.name}: {algorithm} seed 1 restored {r['restored']}, "
                                  f"the select CSV says {rec[algorithm]}")  # fmt: skip

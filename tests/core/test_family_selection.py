@@ -181,3 +181,5 @@ def test_select_seeds_regenerates_and_checks_seed_1(tmp_path: Path) -> None:
     pd.DataFrame([{**row, "instance": "seedcap-s500-n7-i1"}]).to_csv(path, index=False)
     with pytest.raises(SystemExit, match="does not regenerate"):
         select_seeds(path, out, (1,), algorithm="greedy")
+    with pytest.raises(SystemExit, match="unknown algorithm"):
+        select_seeds(path, out, (1,), algorithm="no-such-method")
