@@ -357,6 +357,7 @@ PARAM_CASES = [
     ("exact unknown key", "exact", ["gap=0.1"], "unknown parameter 'gap'"),
     ("exact incumbent bogus", "exact", ["incumbent=best"], "incumbent must be one of"),
     ("exact oa scope bogus", "exact", ["oa_scope=all"], "oa_scope must be one of"),
+    ("exact schedule bogus", "exact", ["schedule=sideways"], "schedule must be one of"),
     ("bad key name", "chapbilm", ["1x=3"], r"'1x' is not a parameter name"),
     ("very long string value", "chapbilm", ["allocation=" + "p" * 300], "value too long"),
 ]

@@ -16,6 +16,7 @@ from grassland.formulations.labelling import (
 )
 
 from grassland.core.allocation import exact_allocation
+from grassland.core.errors import InputError
 from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.generator import generate
 from grassland.core.instance import Area, Instance, read_instance
@@ -138,10 +139,65 @@ def test_weak_incumbent_is_raised_round_by_round() -> None:
     assert optimum is not None
     tour = np.arange(inst.n, dtype=np.int64)
     weak = (tour, np.ones(inst.n, dtype=np.int64))
-    res = solve_labelling(inst, weak)
+    res = solve_labelling(inst, weak, schedule="ascend")
     check_certificate(inst, res, optimum)
     assert res.stats["incumbent_restored"] >= inst.n
     assert res.stats["round_targets"][-1] == optimum + 1
+
+
+@pytest.mark.parametrize(
+    "name", ["small-s1000-n7-i4", "small-s500-n8-i1", "small-s900-n10-i2", "small-s700-n12-i3"]
+)
+def test_both_schedules_prove_the_same_optimum(name: str) -> None:
+    inst = read_instance(INSTANCES / f"{name}.json")
+    weak = (np.arange(inst.n, dtype=np.int64), np.ones(inst.n, dtype=np.int64))
+    down = solve_labelling(inst, weak, schedule="descend")
+    up = solve_labelling(inst, weak, schedule="ascend")
+    assert down.exact.status == up.exact.status == "optimal"
+    assert down.exact.upper_bound == up.exact.upper_bound
+    for res in (down, up):
+        assert evaluate(inst, res.tour, res.sigma).restored == res.exact.upper_bound
+    # descend walks down from the root bound, one target at a time, and stops at the optimum
+    targets = down.stats["round_targets"]
+    assert targets[0] == root_upper_bound(inst)
+    assert targets == list(range(targets[0], targets[0] - len(targets), -1))
+    assert down.stats["target_proved_infeasible"] == down.exact.upper_bound + 1
+    assert targets[-1] in (down.exact.upper_bound, down.exact.upper_bound + 1)
+
+
+def test_a_stopped_descent_keeps_the_bound_it_proved(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Stop the search at its third target: the two targets above were proved unreachable."""
+    import grassland.formulations.labelling as lab
+
+    inst = read_instance(INSTANCES / "paper-s1000-n15-i1.json")
+    full = solve_labelling(inst, None)
+    optimum = full.exact.upper_bound
+    real = lab._search
+    calls: list[int] = []
+
+    def stop_third(data, target, *args):  # type: ignore[no-untyped-def]
+        calls.append(target)
+        if len(calls) == 3:
+            return lab._Search("time_limit")
+        return real(data, target, *args)
+
+    monkeypatch.setattr(lab, "_search", stop_third)
+    weak = (np.arange(inst.n, dtype=np.int64), np.ones(inst.n, dtype=np.int64))
+    res = solve_labelling(inst, weak)
+    st = res.stats
+    assert len(calls) == 3 and calls[0] - 2 == calls[2]  # two targets proved, then stopped
+    assert calls[2] > optimum  # (the weak start keeps the search from stopping early)
+    assert res.exact.status == "time_limit"
+    assert st["upper_bound_source"] == "search"
+    assert st["lowest_target_proved_infeasible"] == calls[1]
+    assert res.exact.upper_bound == calls[1] - 1 >= optimum
+    assert evaluate(inst, res.tour, res.sigma).feasible
+
+
+def test_an_unknown_schedule_is_refused() -> None:
+    inst = read_instance(INSTANCES / "small-s500-n5-i1.json")
+    with pytest.raises(InputError, match="schedule must be one of"):
+        solve_labelling(inst, None, schedule="sideways")
 
 
 def test_infeasible_incumbent_is_ignored() -> None:
