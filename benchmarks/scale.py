@@ -586,6 +586,58 @@ def select_table(frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+#: The family sets whose references :func:`references_markdown` tables (docs/families.md).
+REFERENCE_SETS = ("seedcap", "centre", "cluster", "hard", "uniform")
+
+
+def references_summary(exact_dir: Path, sets: tuple[str, ...] = REFERENCE_SETS) -> pd.DataFrame:
+    """One row per (family set, N): how many references are proven, their times and memory, and
+    the gaps and bound sources of the rest (from ``exact_dir/<set>.csv``)."""
+    from grassland.app.exact_set import read_references
+
+    rows = []
+    for name in sets:
+        path = exact_dir / f"{name}.csv"
+        if not path.exists():
+            continue
+        for r in read_references(path):
+            st = r.stats or {}
+            rows.append({
+                "set": name, "N": int(r.instance.split("-n")[1].split("-")[0]),
+                "restorable": len(r.tour or []), "proven": r.exact_status == "optimal",
+                "seconds": r.runtime_s, "rss": st.get("max_rss_mb"), "gap": r.gap,
+                "source": st.get("upper_bound_source"),
+            })  # fmt: skip
+    frame = pd.DataFrame(rows)
+    out = []
+    for (name, n), g in frame.groupby(["set", "N"], sort=False):
+        rest = g[~g["proven"]]
+        lo, hi = int(g["restorable"].min()), int(g["restorable"].max())
+        out.append({
+            "set": name, "N": n, "restorable": str(lo) if lo == hi else f"{lo}-{hi}",
+            "instances": len(g), "proven optimal": int(g["proven"].sum()),
+            "median s": round(float(g["seconds"].median()), 1),
+            "max s": round(float(g["seconds"].max()), 1),
+            "max RSS MB": round(float(g["rss"].max())) if g["rss"].notna().any() else None,
+            "gap of the rest %": "" if rest.empty else
+            f"{100 * rest['gap'].min():.1f}-{100 * rest['gap'].max():.1f}",
+            "bound of the rest": ", ".join(sorted(set(rest["source"].dropna()))),
+        })  # fmt: skip
+    return pd.DataFrame(out)
+
+
+def references_markdown(exact_dir: Path) -> str:
+    """docs/families.md's table of the certified family references."""
+    frame = references_summary(exact_dir)
+    head = "| " + " | ".join(frame.columns) + " |"
+    align = "|:--|--:|:--|--:|--:|--:|--:|--:|:--|:--|"
+    lines = [head, align]
+    for row in frame.itertuples(index=False):
+        cells = ["" if v is None or (isinstance(v, float) and np.isnan(v)) else str(v) for v in row]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def select_markdown(frame: pd.DataFrame) -> str:
     """The docs' table "Mean gap to the optimum (%)" of a ``select`` CSV (:func:`select_table`),
     gaps to two decimals; a last line counts the instances left out as unproved and gives the
@@ -755,6 +807,8 @@ def main(argv: list[str] | None = None) -> int:
                     default=ROOT / "results" / "bench" / "families_select_n15.csv")  # fmt: skip
     st.add_argument("--seeds", action="store_true",
                     help="CSV is a select-seeds file: print the seed-spread table")  # fmt: skip
+    rt = sub.add_parser("references-table", help="the docs' table of the family references")
+    rt.add_argument("--exact-dir", type=Path, default=ROOT / "results" / "exact")
     ss = sub.add_parser("select-seeds", help="one algorithm over seeds on a select CSV")
     ss.add_argument("--select", type=Path,
                     default=ROOT / "results" / "bench" / "families_select_n15.csv")  # fmt: skip
@@ -787,6 +841,8 @@ def main(argv: list[str] | None = None) -> int:
             print(seeds_markdown(read_csv_of(args.csv, SEEDS_COLUMNS, "select-seeds")), end="")
         else:
             print(select_markdown(read_select(args.csv)), end="")
+    elif args.cmd == "references-table":
+        print(references_markdown(args.exact_dir), end="")
     elif args.cmd == "select-seeds":
         out = select_seeds(args.select, args.out, args.seeds, args.algorithm)
         print(seeds_markdown(out), end="")

@@ -183,3 +183,26 @@ def test_select_seeds_regenerates_and_checks_seed_1(tmp_path: Path) -> None:
         select_seeds(path, out, (1,), algorithm="greedy")
     with pytest.raises(SystemExit, match="unknown algorithm"):
         select_seeds(path, out, (1,), algorithm="no-such-method")
+
+
+def test_references_table_counts_by_hand() -> None:
+    """``references-table`` on the committed references: counts agree with the CSVs read plainly."""
+    from benchmarks.scale import references_summary
+
+    exact = ROOT / "results" / "exact"
+    frame = references_summary(exact)
+    for row in frame.itertuples(index=False):
+        csv = pd.read_csv(exact / f"{row.set}.csv")
+        part = csv[csv["instance"].str.contains(f"-n{row.N}-")]
+        assert row.instances == len(part)
+        assert getattr(row, "_4") == int((part["exact_status"] == "optimal").sum())
+
+
+def test_docs_references_table_is_the_committed_csvs() -> None:
+    """docs/families.md's table of certified references is what ``references-table`` prints."""
+    from benchmarks.scale import references_markdown
+
+    doc = (ROOT / "docs" / "families.md").read_text()
+    part = doc.split("## Certified references", 1)[1].split("\n## ", 1)[0]
+    tables = [t.strip() for t in re.findall(r"\n(?:\|.*\|\n)+", part)]
+    assert references_markdown(ROOT / "results" / "exact").strip() in tables
