@@ -158,7 +158,7 @@ def load_path_tables(
 
     dtype = table_dtype(n)
     shrink = 1.0 if dtype == np.float64 else 1.0 - 2.0**-23
-    tab = np.zeros((loads.shape[0], 1 << n), dtype=dtype)
+    tab: np.ndarray = np.zeros((loads.shape[0], 1 << n), dtype=dtype)
     if loads.shape[0] == 0:
         return tab
     rank = layer_ranks(n)

@@ -191,11 +191,12 @@ def test_references_table_counts_by_hand() -> None:
 
     exact = ROOT / "results" / "exact"
     frame = references_summary(exact)
-    for row in frame.itertuples(index=False):
-        csv = pd.read_csv(exact / f"{row.set}.csv")
-        part = csv[csv["instance"].str.contains(f"-n{row.N}-")]
-        assert row.instances == len(part)
-        assert getattr(row, "_4") == int((part["exact_status"] == "optimal").sum())
+    assert len(frame) > 0
+    for row in frame.to_dict("records"):
+        csv = pd.read_csv(exact / f"{row['set']}.csv")
+        part = csv[csv["instance"].str.contains(f"-n{row['N']}-")]
+        assert row["instances"] == len(part)
+        assert row["proven optimal"] == int((part["exact_status"] == "optimal").sum())
 
 
 def test_docs_references_table_is_the_committed_csvs() -> None:
