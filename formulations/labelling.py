@@ -125,6 +125,19 @@ def table_bytes(n: int, threads: int = 1) -> int:
     return hk + rows * full * item + building + full * 9
 
 
+#: Seconds per ``2^n n^2`` of the Held-Karp table and per ``2^n n^2 / 4`` of a load-path row,
+#: measured on the shared 2-core machine (51 s for the Held-Karp table at N = 25, 0.26 s a row
+#: at N = 20): :func:`table_seconds` estimates the tables' build time from them.
+HK_SECONDS, ROW_SECONDS = 2.4e-9, 2.5e-9
+
+
+def table_seconds(n: int, threads: int = 1) -> float:
+    """Estimated wall clock to build the tables for ``n`` areas (the rows share ``threads``)."""
+    work = float(1 << n) * n * n
+    rows = _table_rows(n)
+    return HK_SECONDS * work + ROW_SECONDS * work / 4 * rows / max(1, min(threads, rows))
+
+
 def _data(inst: Instance, threads: int = 1) -> _Data:
     n = inst.n
     dist = np.ascontiguousarray(inst.dist, dtype=float)
@@ -481,6 +494,14 @@ def solve_labelling(
         status = "optimal_relaxation"
     elif need > limit_bytes:
         status = "memory_limit"  # the tables alone would not fit: fail cleanly, with the bound
+    elif time.perf_counter() + table_seconds(n, threads) > deadline:
+        # the tables could not be built in the time left (no deadline check runs while they are):
+        # stop now with the relaxation bound rather than be killed without any bound
+        status = "time_limit"
+        stats["tables_skipped"] = (
+            f"about {table_seconds(n, threads):.1f} s to build the tables, "
+            f"{max(deadline - time.perf_counter(), 0.0):.1f} s left"
+        )
     else:
         data = _data(inst, threads)
         peak = need

@@ -296,3 +296,21 @@ def test_exact_allocation_never_beats_the_certified_optimum() -> None:
     for _ in range(20):
         alloc = exact_allocation(inst, rng.permutation(inst.n))
         assert alloc.restored <= res.exact.upper_bound
+
+
+def test_tables_that_cannot_be_built_in_time_stop_with_the_relaxation_bound() -> None:
+    """No deadline check runs while the tables are built: a limit shorter than their estimated
+    build time stops at once, with the plan and the relaxation bound (not killed without one)."""
+    from grassland.formulations.labelling import table_seconds
+
+    inst = read_instance(INSTANCES / "paper-s800-n15-i2.json")
+    full = solve_labelling(inst, None)
+    assert table_seconds(inst.n) > 1e-6
+    res = solve_labelling(inst, None, time_limit=1e-6)
+    st = res.stats
+    assert res.exact.status == "time_limit"
+    assert st["labels"] == 0 and st["rounds"] == 0 and "tables_skipped" in st
+    assert st["upper_bound_source"] == "relaxation"
+    assert res.exact.lower_bound <= full.exact.upper_bound <= res.exact.upper_bound
+    assert evaluate(inst, res.tour, res.sigma).feasible
+    assert table_seconds(25, 2) > 60 and table_seconds(20) < 10  # the calibration, roughly
