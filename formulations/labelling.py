@@ -1,9 +1,12 @@
 """Certified optima by resource-constrained labelling (issue 7).
 
 The GRP (docs/model.md) is solved as a sequence of feasibility questions: *is there a plan that
-restores at least ``T`` units?* with ``T = incumbent + 1``. If a plan is found it is re-scored by
-the core evaluator, the incumbent rises and the question is asked again; when the search proves
-that no plan reaches ``T``, the incumbent (``T - 1``) is optimal.
+restores at least ``T`` units?* By default (``schedule="descend"``) ``T`` starts at the root bound
+and drops by one after each target proved unreachable: the first target with a plan is the
+optimum, and a stopped run keeps the lowest target it proved unreachable (minus one) as its upper
+bound. With ``schedule="ascend"``, ``T = incumbent + 1``, raised after each plan found; when the
+search proves that no plan reaches ``T``, the incumbent (``T - 1``) is optimal. Every plan found
+is re-scored by the core evaluator.
 
 The search builds tours **backwards** from the return to the base. A label at bucket
 ``(S, f)``, with ``S`` the set of areas already placed at the end of the tour and ``f`` the first
@@ -30,7 +33,9 @@ What keeps the label count small:
     ``d(0, i) > x`` (no area is reached before its radial distance);
   - the cheapest ``T - U - |R|`` units beyond one per area, priced area by area at
     ``u_i + 1.5 k sqrt(M + L) q_i d(0, i)`` (convexity of the power term, carried at least
-    ``d(0, i)``), at most ``c_i - 1`` of them at area ``i``.
+    ``d(0, i)``), at most ``c_i - 1`` of them at area ``i``; then again with tangents at the
+    load the cheapest fill puts on board, on top of the load-path table's one-unit flight
+    (docs/labelling.md has every part of the bound).
 
   The first two parts grow with ``s``, so the loop over ``sigma_g`` stops as soon as they alone
   exceed the battery.
