@@ -109,7 +109,7 @@ def incumbent_for(
 
 def prove(
     inst: Instance, time_limit: float, threads: int, memory_limit_gb: float,
-    incumbent: str = "coop-dp",
+    incumbent: str = "coop-dp", schedule: str = "descend",
 ) -> RunRecord:
     """``exact`` (method ``auto``) on ``inst`` with the coop-dp warm start; its reference record
     (the run record of every ``results/exact/*.csv``, re-scored by the core evaluator)."""
@@ -123,6 +123,7 @@ def prove(
     res = exact.solve(
         inst, time_limit=time_limit, incumbent_plan=plan, incumbent_source=source,
         incumbent_s=t_inc, threads=threads, memory_limit_gb=memory_limit_gb,
+        schedule=schedule,
     )  # fmt: skip
     cpu = time.process_time() - cpu0
     if res.tour is not None and res.sigma is not None:
@@ -132,6 +133,8 @@ def prove(
     res.stats["max_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     params = {"threads": threads, "method": "auto", "incumbent": source,
               "memory_limit_gb": memory_limit_gb, "time_limit": time_limit}  # fmt: skip
+    if schedule != "descend":  # the default is not written, so older records keep their key
+        params["schedule"] = schedule
     return reference_record(inst, res, params, versions=software_versions())
 
 
@@ -144,6 +147,7 @@ def references(
     sizes: tuple[int, ...] | None = None,
     names: tuple[str, ...] | None = None,
     incumbent: str = "coop-dp",
+    schedule: str = "descend",
 ) -> list[RunRecord]:
     """Prove (or bound) the instances of a family set; merge them into ``<set>.csv``/``.md``/
     ``.solu`` (written after every instance).
@@ -162,7 +166,8 @@ def references(
     for inst in insts:
         cmd = [sys.executable, "-m", "benchmarks.scale", "prove", inst.name,
                "--time-limit", str(time_limit), "--threads", str(threads),
-               "--memory-limit-gb", str(memory_limit_gb), "--incumbent", incumbent]  # fmt: skip
+               "--memory-limit-gb", str(memory_limit_gb), "--incumbent", incumbent,
+               "--schedule", schedule]  # fmt: skip
         print(f"[{load()}] {inst.name} ...", flush=True)
         out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, check=False)
         if out.returncode != 0:
@@ -780,12 +785,14 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--threads", type=int, default=1)
     r.add_argument("--memory-limit-gb", type=float, default=6.0)
     r.add_argument("--incumbent", choices=["coop-dp", "greedy"], default="coop-dp")
+    r.add_argument("--schedule", choices=["descend", "ascend"], default="descend")
     o = sub.add_parser("prove", help="one instance; prints its reference row as JSON")
     o.add_argument("name")
     o.add_argument("--time-limit", type=float, default=600.0)
     o.add_argument("--threads", type=int, default=1)
     o.add_argument("--memory-limit-gb", type=float, default=6.0)
     o.add_argument("--incumbent", choices=["coop-dp", "greedy"], default="coop-dp")
+    o.add_argument("--schedule", choices=["descend", "ascend"], default="descend")
     u = sub.add_parser("runs", help="the heuristics on the scale instances")
     u.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "scale_runs.csv")
     u.add_argument("--seeds", default="1")
@@ -823,10 +830,11 @@ def main(argv: list[str] | None = None) -> int:
             args.set, args.exact_dir, args.time_limit, args.threads, args.memory_limit_gb,
             None if args.sizes is None else tuple(int(v) for v in args.sizes.split(",")),
             None if args.names is None else tuple(args.names.split(",")), args.incumbent,
+            args.schedule,
         )  # fmt: skip
     elif args.cmd == "prove":
         rec = prove(instance(args.name), args.time_limit, args.threads, args.memory_limit_gb,
-                    args.incumbent)  # fmt: skip
+                    args.incumbent, args.schedule)  # fmt: skip
         print(json.dumps(rec.to_row()))
     elif args.cmd == "runs":
         groups = tuple(
