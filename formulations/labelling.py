@@ -499,12 +499,12 @@ def solve_labelling(
         status = "optimal_relaxation"
     elif need > limit_bytes:
         status = "memory_limit"  # the tables alone would not fit: fail cleanly, with the bound
-    elif time.perf_counter() + table_seconds(n, threads) > deadline:
+    elif time.perf_counter() + (build := table_seconds(n, threads)) > deadline:
         # the tables could not be built in the time left (no deadline check runs while they are):
         # stop now with the relaxation bound rather than be killed without any bound
         status = "time_limit"
         stats["tables_skipped"] = (
-            f"about {table_seconds(n, threads):.1f} s to build the tables, "
+            f"about {build:.1f} s to build the tables, "
             f"{max(deadline - time.perf_counter(), 0.0):.1f} s left"
         )
     else:

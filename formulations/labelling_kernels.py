@@ -9,9 +9,8 @@ energy of the suffix (its seeding, photography and the legs out of ``f`` up to t
 
 The kernels release the GIL so that a stage's expansion runs on several Python threads. The
 Held-Karp table ``hk`` is the compact one of :func:`grassland.core.tours.held_karp_table`
-(float64 up to 21 areas, float32 rounded down above); the load-path table ``tab`` may have no
-rows (above 21 areas, where its ``2^n n`` scratch would not fit), and then the path part of the
-bound prices every leg at the label's own load.
+(float64 up to 21 areas, float32 rounded down above); so are the rows of the load-path table
+``tab`` (at least one row at every N).
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from grassland.core.tours import hk_index, prefix_popcount
+from grassland.core.tours import hk_index, popcount, prefix_popcount
 
 
 @numba.njit(cache=True)
@@ -29,11 +28,7 @@ def layer_ranks(n: int) -> np.ndarray:
     rank = np.empty(1 << n, dtype=np.int32)
     seen = np.zeros(n + 1, dtype=np.int64)
     for m in range(1 << n):
-        c = 0
-        x = m
-        while x:
-            x &= x - 1
-            c += 1
+        c = popcount(m)
         rank[m] = seen[c]
         seen[c] += 1
     return rank
@@ -50,12 +45,19 @@ def _next_same_popcount(z: int) -> int:
 @numba.njit(cache=True, inline="always")
 def _slot_out(z: int, j: int) -> int:
     """Slot of area ``j`` (not in ``z``) among the areas outside ``z``, in increasing order."""
-    x = ~z & ((1 << j) - 1)
-    c = 0
-    while x:
-        x &= x - 1
-        c += 1
-    return c
+    return popcount(~z & ((1 << j) - 1))
+
+
+@numba.njit(cache=True)
+def _layer_width(n: int) -> int:
+    """Entries of the largest layer of ``go``: ``max_k C(n, k) (n - k)``, at least ``n``."""
+    width = n
+    c = 1
+    for k in range(1, n + 1):
+        c = c * (n - k + 1) // k
+        if c * (n - k) > width:
+            width = c * (n - k)
+    return width
 
 
 @numba.njit(cache=True, nogil=True)
@@ -79,20 +81,13 @@ def load_path_table(
     by ``shrink`` before they are stored in ``out`` (``1 - 2^-23`` for a float32 ``out``: the
     stored value never exceeds the double-precision one, so it stays a lower bound).
     """
-    width = 1
-    c = 1
-    for k in range(1, n + 1):  # the largest layer: max_k C(n, k) (n - k)
-        c = c * (n - k + 1) // k
-        if c * (n - k) > width:
-            width = c * (n - k)
-    prev = np.zeros(max(width, n))
-    cur = np.zeros(max(width, n))
+    width = _layer_width(n)
+    prev = np.zeros(width)  # layer 0: from any j through nothing costs 0
+    cur = np.zeros(width)
     vals = np.empty(n)
     hs = np.empty(n, dtype=np.int64)
     lb = mass + load
     out[0] = 0.0
-    for j in range(n):  # layer 0: from j through nothing
-        prev[j] = 0.0
     for k in range(1, n + 1):
         z = (1 << k) - 1
         top = 1 << n
@@ -142,12 +137,7 @@ FLOAT64_MAX_AREAS = 21
 
 def load_path_scratch_bytes(n: int) -> int:
     """Memory one :func:`load_path_table` call needs beside its output: two float64 layers."""
-    width = 1
-    c = 1
-    for k in range(1, n + 1):
-        c = c * (n - k + 1) // k
-        width = max(width, c * (n - k))
-    return 2 * 8 * max(width, n)
+    return 2 * 8 * int(_layer_width(n))
 
 
 def load_path_tables(
@@ -407,7 +397,7 @@ def expand(
                 if hk[slot + t] < plen:
                     plen = hk[slot + t]
         nb = tab_loads.shape[0]
-        l_top = tab_loads[nb - 1] if nb > 0 else 0.0
+        l_top = tab_loads[nb - 1]
         q_min = np.inf  # lightest remaining unit: what a seed capacity leaves room for
         for t in range(r):
             if r_qq[t] < q_min:
@@ -487,18 +477,15 @@ def expand(
                         else:
                             # the load-path table at the largest tabulated load <= l2, raised
                             # linearly (convexity) to l2 over the shortest path through R
-                            if nb > 0:
-                                bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
-                                while bi + 1 < nb and tab_loads[bi + 1] <= l2:
-                                    bi += 1
-                                while bi > 0 and tab_loads[bi] > l2:
-                                    bi -= 1
-                                lo_b = tab_loads[bi]
-                                slope = 1.5 * np.sqrt(mass + lo_b)
-                                path = tab[bi, rest] + slope * (l2 - lo_b) * plen
-                                path += last_leg * _pow15(mass + l2)
-                            else:  # no table: every leg before g carries at least l2
-                                path = (plen + last_leg) * _pow15(mass + l2)
+                            bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
+                            while bi + 1 < nb and tab_loads[bi + 1] <= l2:
+                                bi += 1
+                            while bi > 0 and tab_loads[bi] > l2:
+                                bi -= 1
+                            lo_b = tab_loads[bi]
+                            slope = 1.5 * np.sqrt(mass + lo_b)
+                            path = tab[bi, rest] + slope * (l2 - lo_b) * plen
+                            path += last_leg * _pow15(mass + l2)
                             lb = e2 + u_rest + k * path
                             if lb > prune_limit:
                                 break  # grows with s: no larger s can fit either
