@@ -103,6 +103,7 @@ class _Data:
     hk: np.ndarray
     tab: np.ndarray
     tab_loads: np.ndarray
+    arrive: np.ndarray
     mass: float
     k: float
     limit: float
@@ -154,6 +155,7 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
     breakpoints = _table_rows(n)
     tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
     tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)
+    hk = held_karp_table(dist, n, kern.table_dtype(n))
     return _Data(
         n=n,
         q=np.ascontiguousarray(inst.q, dtype=float),
@@ -161,9 +163,10 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
         cap=np.ascontiguousarray(inst.cap, dtype=np.int64),
         dist=dist,
         order_d0=np.argsort(dist[0, 1:], kind="stable").astype(np.int64),
-        hk=held_karp_table(dist, n, kern.table_dtype(n)),
+        hk=hk,
         tab=tab,
         tab_loads=tab_loads,
+        arrive=kern.arrival_bounds(hk, n),
         mass=float(inst.mass),
         k=float(inst.k),
         limit=float(inst.energy_limit),
@@ -188,6 +191,7 @@ def _expand(data: _Data, masks: np.ndarray, prev: dict[str, Any], pos: np.ndarra
         data.hk,
         data.tab,
         data.tab_loads,
+        data.arrive,
         data.mass,
         data.k,
         data.limit,

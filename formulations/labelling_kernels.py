@@ -290,6 +290,174 @@ def extras_fill(
         left -= t
 
 
+#: Most areas whose extras :func:`extras_position_bound` assigns to visiting ranks (a subset DP
+#: of ``2^K K`` steps); a fill that uses more areas keeps the plain bound.
+POSITION_MAX_AREAS = 8
+
+
+@numba.njit(cache=True, nogil=True)
+def arrival_bounds(hk: np.ndarray, n: int) -> np.ndarray:
+    """``A[j, i]``: the shortest path from the base through ``j`` areas that ends at area ``i``.
+
+    An area that a path from the base visits ``j``-th is reached after at least ``A[j, i]``
+    (``inf`` where no such path exists, ``A[1, i] = d(0, i)``): the least entry ``(mask, i)`` of
+    the compact Held-Karp table ``hk`` over the masks of popcount ``j``. Row 0 is 0.
+    """
+    out = np.full((n + 1, n), np.inf)
+    out[0, :] = 0.0
+    for mask in range(1, 1 << n):
+        pc = popcount(mask)
+        slot = prefix_popcount(mask)
+        t = 0
+        for i in range(n):
+            if (mask >> i) & 1:
+                if hk[slot + t] < out[pc, i]:
+                    out[pc, i] = hk[slot + t]
+                t += 1
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _slope_integral(
+    x: float, r: int, end: np.ndarray, acc: np.ndarray, sz: np.ndarray, tail_sz: float
+) -> float:
+    """Integral from 0 to ``x`` of a step function: ``sz[j]`` on ``(end[j - 1], end[j]]``."""
+    if x > end[r - 1]:
+        return acc[r - 1] + (x - end[r - 1]) * tail_sz
+    lo = 0
+    hi = r - 1
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if end[mid] >= x:
+            hi = mid
+        else:
+            lo = mid + 1
+    return acc[lo] - (end[lo] - x) * sz[lo]
+
+
+@numba.njit(cache=True)
+def extras_position_bound(
+    need: int,
+    price: np.ndarray,
+    r_ec: np.ndarray,
+    r_u: np.ndarray,
+    r_q: np.ndarray,
+    r_area: np.ndarray,
+    arrive: np.ndarray,
+    end: np.ndarray,
+    acc: np.ndarray,
+    sz: np.ndarray,
+    tail_sz: float,
+    r: int,
+    idx: np.ndarray,
+    pr: np.ndarray,
+    dp: np.ndarray,
+) -> float:
+    """A lower bound on the extras' energy that knows the areas with extras are visited in turn.
+
+    Remaining area ``i`` (radial order, area ``r_area[i]``) prices one more unit at
+    ``price[i] = r_u[i] + r_q[i] acc[i]``: its seeding plus the slope integral of its weight
+    from the base to its radial distance ``end[i]`` (``acc``, ``sz``, ``tail_sz``: the
+    integral's values at ``end``, its steps and its slope beyond). The area with extras that
+    the path visits ``j``-th among them (``j = 0, 1, ...``) is at least its ``j + 1``-th area,
+    so its extras ride at least ``arrive[j + 1, area]`` (:func:`arrival_bounds`): price
+    ``p(i, j) = r_u[i] + r_q[i] S(arrive[j + 1, r_area[i]])``. For any ``lam`` (weak duality of
+    the fill) the least energy of ``need`` extras is at least ``lam need - max_rank sum_i
+    room_i (lam - p(i, rank(i)))^+`` over one-to-one rankings of the areas with
+    ``price[i] < lam`` (those above ``lam`` gain nothing at any rank); the best ranking is a
+    subset DP over at most :data:`POSITION_MAX_AREAS` areas. Tried at the marginal price of the
+    cheapest-first fill, at the next area's price and at the highest price the fill's areas
+    reach at the last rank they occupy (below the next area's price). At least the plain
+    cheapest-first fill (:func:`extras_bound`), ``inf`` when the room is too small.
+    """
+    for i in range(r):  # indices by increasing price
+        c = price[i]
+        j = i
+        while j > 0 and price[idx[j - 1]] > c:
+            idx[j] = idx[j - 1]
+            j -= 1
+        idx[j] = i
+    left = need
+    plain = 0.0
+    last = -1
+    nfill = 0
+    for t in range(r):
+        a = idx[t]
+        if r_ec[a] == 0:
+            continue
+        take = r_ec[a] if r_ec[a] < left else left
+        plain += take * price[a]
+        left -= take
+        last = t
+        nfill += 1
+        if left == 0:
+            break
+    if left > 0:
+        return np.inf
+    if need == 0:
+        return 0.0
+    lam_lo = price[idx[last]]
+    lam_hi = np.inf
+    for t in range(last + 1, r):
+        if r_ec[idx[t]] > 0:
+            lam_hi = price[idx[t]]
+            break
+    # the areas that can gain at the largest lam tried (price < lam_hi), at every rank
+    nc = 0
+    for t in range(r):
+        a = idx[t]
+        if price[a] >= lam_hi:
+            break
+        if r_ec[a] == 0:
+            continue
+        if nc == POSITION_MAX_AREAS:
+            return plain
+        for j in range(POSITION_MAX_AREAS):
+            x = arrive[j + 1, r_area[a]] if j + 1 < arrive.shape[0] else np.inf
+            if x < np.inf:
+                pr[nc, j] = r_u[a] + r_q[a] * _slope_integral(x, r, end, acc, sz, tail_sz)
+            else:
+                pr[nc, j] = np.inf
+        idx[nc] = a  # idx[:nc] now lists the candidates (their sorted order is kept)
+        nc += 1
+    lam_top = -np.inf  # the fill's areas (the first nfill candidates) at the last rank they use
+    if nfill <= nc:
+        for c in range(nfill):
+            if pr[c, nfill - 1] > lam_top:
+                lam_top = pr[c, nfill - 1]
+    if lam_top > lam_hi:
+        lam_top = lam_hi
+    best = plain
+    for trial in range(3):
+        if trial == 0:
+            lam = lam_lo
+        elif trial == 1:
+            lam = lam_hi
+        else:
+            lam = lam_top
+        if not lam < np.inf or (trial > 0 and lam <= lam_lo) or (trial == 2 and lam == lam_hi):
+            continue
+        na = 0
+        for c in range(nc):
+            if price[idx[c]] >= lam:
+                break
+            na += 1
+        dp[0] = 0.0
+        for m in range(1, 1 << na):
+            pc = popcount(m) - 1
+            v = -1.0
+            for c in range(na):
+                if (m >> c) & 1:
+                    g = lam - pr[c, pc]
+                    w = dp[m ^ (1 << c)] + (r_ec[idx[c]] * g if g > 0.0 else 0.0)
+                    if w > v:
+                        v = w
+            dp[m] = v
+        bound = lam * need - dp[(1 << na) - 1]
+        if bound > best:
+            best = bound
+    return best
+
 @numba.njit(cache=True, nogil=True)
 def expand(
     masks: np.ndarray,
@@ -306,6 +474,7 @@ def expand(
     hk: np.ndarray,
     tab: np.ndarray,
     tab_loads: np.ndarray,
+    arrive: np.ndarray,
     mass: float,
     k: float,
     limit: float,
@@ -355,6 +524,13 @@ def expand(
     cost = np.empty(n)
     room = np.empty(n, dtype=np.int64)
     ext_floor = np.empty(1024)
+    acc_d = np.empty(n)
+    end_d = np.empty(n)
+    sz_d = np.empty(n)
+    r_area = np.empty(n, dtype=np.int64)
+    p_idx = np.empty(n, dtype=np.int64)
+    p_pr = np.empty((POSITION_MAX_AREAS, POSITION_MAX_AREAS))
+    p_dp = np.empty(1 << POSITION_MAX_AREAS)
     d0 = dist[0, 1:]
     count = 0
     created = 0
@@ -374,6 +550,8 @@ def expand(
                 r_q[r] = 1.5 * k * q[i]
                 r_qq[r] = q[i]
                 r_ec[r] = cap[i] - 1
+                r_area[r] = i
+                end_d[r] = d0[i]
                 r += 1
         # radial load bound: area i is reached no earlier than d(0, i) along the path, so the
         # stretch [d_(j-1), d_(j)) carries at least the seeds of the areas still ahead
@@ -528,14 +706,26 @@ def expand(
                                     sz = np.sqrt(z)
                                     base2 += seg_len[j] * (z * sz - 1.5 * sz * xh[j])
                                     acc += seg_len[j] * sz
+                                    acc_d[j] = acc
+                                    sz_d[j] = sz
                                     price[j] = r_u[j] + r_q[j] * acc
                                 lb2 = e2 + u_rest + k * base2
                                 if path > rad:
                                     # the one-unit flight is at least ``path`` (table) on any
                                     # order; the extras' increment sits on top of it
                                     lb2 += k * (path - rad)
-                                lb2 += extras_bound(need, price, r_ec, r, cost, room)
-                                if lb2 > prune_limit:
+                                ext2 = extras_bound(need, price, r_ec, r, cost, room)
+                                if lb2 + ext2 > prune_limit:
+                                    continue
+                                # third chance: the areas with extras are visited one after
+                                # the other, the j-th of them no earlier than the shortest path
+                                # through j areas ending there (beyond the farthest remaining
+                                # area the tangent point is M + l2)
+                                ext3 = extras_position_bound(
+                                    need, price, r_ec, r_u, r_q, r_area, arrive, end_d, acc_d,
+                                    sz_d, np.sqrt(mass + l2), r, p_idx, p_pr, p_dp,
+                                )
+                                if lb2 + ext3 > prune_limit:
                                     continue
                         if ncand >= c_u.shape[0]:
                             c_u = _grow_i32(c_u, ncand + 1)

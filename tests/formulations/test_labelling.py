@@ -314,3 +314,88 @@ def test_tables_that_cannot_be_built_in_time_stop_with_the_relaxation_bound() ->
     assert res.exact.lower_bound <= full.exact.upper_bound <= res.exact.upper_bound
     assert evaluate(inst, res.tour, res.sigma).feasible
     assert table_seconds(25, 2) > 60 and table_seconds(20) < 10  # the calibration, roughly
+
+
+def test_arrival_bounds_are_the_shortest_paths_through_j_areas() -> None:
+    inst = generate(800, 6, 3)
+    hk = held_karp_table(np.ascontiguousarray(inst.dist), inst.n)
+    arrive = kern.arrival_bounds(hk, inst.n)
+    assert arrive.shape == (inst.n + 1, inst.n)
+    assert np.all(arrive[0] == 0.0)
+    for j in range(1, inst.n + 1):
+        for end in range(inst.n):
+            best = min(
+                sum(inst.dist[a, b] for a, b in zip((0,) + p[:-1], p, strict=True))
+                for p in itertools.permutations(range(1, inst.n + 1), j)
+                if p[-1] == end + 1
+            )
+            assert arrive[j, end] == pytest.approx(best, rel=1e-12)
+    assert np.allclose(arrive[1], inst.dist[0, 1:])
+
+
+def _position_case(seed: int):  # type: ignore[no-untyped-def]
+    """Random data of :func:`kern.extras_position_bound`: r areas, a step slope, arrivals."""
+    rng = np.random.default_rng(seed)
+    r = int(rng.integers(1, 6))
+    room = rng.integers(0, 4, size=r).astype(np.int64)
+    if room.sum() == 0:
+        room[0] = 1
+    need = int(rng.integers(1, room.sum() + 1))
+    r_u = rng.uniform(1.0, 3.0, size=r)
+    r_q = rng.uniform(0.1, 2.0, size=r)
+    end = np.sort(rng.uniform(0.5, 5.0, size=r))  # radial distances, in radial order
+    sz = rng.uniform(0.5, 2.0, size=r)
+    acc = np.cumsum(np.diff(np.concatenate(([0.0], end))) * sz)
+    tail = float(rng.uniform(0.2, 1.0))
+    arrive = np.full((r + 1, r), np.inf)
+    arrive[0] = 0.0
+    arrive[1] = end
+    for j in range(2, r + 1):  # arrivals grow with the rank
+        arrive[j] = arrive[j - 1] + rng.uniform(0.0, 2.0, size=r)
+    return need, room, r_u, r_q, end, acc, sz, tail, arrive
+
+
+def _integral(x: float, end: np.ndarray, acc: np.ndarray, sz: np.ndarray, tail: float) -> float:
+    if x > end[-1]:
+        return float(acc[-1] + (x - end[-1]) * tail)
+    j = int(np.searchsorted(end, x))
+    return float(acc[j] - (end[j] - x) * sz[j])
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_extras_position_bound_lies_between_the_plain_fill_and_the_ranked_minimum(
+    seed: int,
+) -> None:
+    need, room, r_u, r_q, end, acc, sz, tail, arrive = _position_case(seed)
+    r = len(room)
+    price = r_u + r_q * acc
+    bound = kern.extras_position_bound(
+        need, price, room, r_u, r_q, np.arange(r), arrive, end, acc, sz, tail, r,
+        np.empty(r, np.int64), np.empty((kern.POSITION_MAX_AREAS,) * 2),
+        np.empty(1 << kern.POSITION_MAX_AREAS))
+    plain = kern.extras_bound(need, price, room, r, np.empty(r), np.empty(r, np.int64))
+    assert plain <= bound * (1 + 1e-12)
+    # brute force: amounts per area, and every visiting order of the areas that get some
+    ranked = np.inf
+    for amounts in itertools.product(*(range(c + 1) for c in room)):
+        if sum(amounts) != need:
+            continue
+        used = [i for i, x in enumerate(amounts) if x > 0]
+        for order in itertools.permutations(used):
+            cost = sum(amounts[i] * (r_u[i] + r_q[i] * _integral(arrive[j + 1, i], end, acc, sz,
+                                                                   tail))
+                       for j, i in enumerate(order))
+            ranked = min(ranked, cost)
+    assert bound <= ranked * (1 + 1e-12)
+
+
+def test_extras_position_bound_sees_that_the_near_areas_cannot_all_come_first() -> None:
+    # two equal areas at the same radial distance 1: the second one visited arrives at 3
+    ones = np.ones(2)
+    room = np.array([2, 2], dtype=np.int64)
+    arrive = np.array([[0.0, 0.0], [1.0, 1.0], [3.0, 3.0]])
+    bound = kern.extras_position_bound(
+        4, ones + ones, room, ones, ones, np.arange(2), arrive, ones, ones, ones, 1.0, 2,
+        np.empty(2, np.int64), np.empty((kern.POSITION_MAX_AREAS,) * 2),
+        np.empty(1 << kern.POSITION_MAX_AREAS))
+    assert bound == pytest.approx(2 * 2.0 + 2 * 4.0)  # the plain fill says 8
