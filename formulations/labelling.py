@@ -526,11 +526,15 @@ def solve_labelling(
     try:
         while data is not None and status == "optimal":
             rounds += 1
+            round_start = time.perf_counter()
             res = _search(data, target, deadline, threads, limit_bytes, pool)
             created += res.created
             kept += res.kept
             peak = max(peak, res.peak_bytes)
             stats.setdefault("round_targets", []).append(target)
+            stats.setdefault("round_seconds", []).append(
+                round(time.perf_counter() - round_start, 3)
+            )
             if res.status == "found":
                 assert res.tour is not None and res.sigma is not None
                 units = _check_plan(inst, res.tour, res.sigma)

@@ -336,6 +336,37 @@ def _slope_integral(
 
 
 @numba.njit(cache=True)
+def _lagrangian(
+    lam: float,
+    need: int,
+    nc: int,
+    price: np.ndarray,
+    idx: np.ndarray,
+    pr: np.ndarray,
+    r_ec: np.ndarray,
+    dp: np.ndarray,
+) -> float:
+    """``lam need - max_rank sum room (lam - p)^+`` over the candidates cheaper than ``lam``."""
+    na = 0
+    for c in range(nc):
+        if price[idx[c]] >= lam:
+            break
+        na += 1
+    dp[0] = 0.0
+    for m in range(1, 1 << na):
+        pc = popcount(m) - 1
+        v = -1.0
+        for c in range(na):
+            if (m >> c) & 1:
+                g = lam - pr[c, pc]
+                w = dp[m ^ (1 << c)] + (r_ec[idx[c]] * g if g > 0.0 else 0.0)
+                if w > v:
+                    v = w
+        dp[m] = v
+    return lam * need - dp[(1 << na) - 1]
+
+
+@numba.njit(cache=True)
 def extras_position_bound(
     need: int,
     price: np.ndarray,
@@ -347,28 +378,31 @@ def extras_position_bound(
     end: np.ndarray,
     acc: np.ndarray,
     sz: np.ndarray,
+    nseg: int,
     tail_sz: float,
     r: int,
     idx: np.ndarray,
     pr: np.ndarray,
     dp: np.ndarray,
+    bp: np.ndarray,
 ) -> float:
     """A lower bound on the extras' energy that knows the areas with extras are visited in turn.
 
     Remaining area ``i`` (radial order, area ``r_area[i]``) prices one more unit at
     ``price[i] = r_u[i] + r_q[i] acc[i]``: its seeding plus the slope integral of its weight
     from the base to its radial distance ``end[i]`` (``acc``, ``sz``, ``tail_sz``: the
-    integral's values at ``end``, its steps and its slope beyond). The area with extras that
+    integral's values at the ends ``end[:nseg]`` of its steps, the steps and the slope beyond).
+    The area with extras that
     the path visits ``j``-th among them (``j = 0, 1, ...``) is at least its ``j + 1``-th area,
     so its extras ride at least ``arrive[j + 1, area]`` (:func:`arrival_bounds`): price
     ``p(i, j) = r_u[i] + r_q[i] S(arrive[j + 1, r_area[i]])``. For any ``lam`` (weak duality of
     the fill) the least energy of ``need`` extras is at least ``lam need - max_rank sum_i
     room_i (lam - p(i, rank(i)))^+`` over one-to-one rankings of the areas with
     ``price[i] < lam`` (those above ``lam`` gain nothing at any rank); the best ranking is a
-    subset DP over at most :data:`POSITION_MAX_AREAS` areas. Tried at the marginal price of the
-    cheapest-first fill, at the next area's price and at the highest price the fill's areas
-    reach at the last rank they occupy (below the next area's price). At least the plain
-    cheapest-first fill (:func:`extras_bound`), ``inf`` when the room is too small.
+    subset DP over at most :data:`POSITION_MAX_AREAS` areas. ``lam`` is searched (ternary, over
+    the sorted breaks ``p(i, j)``) between the marginal price of the cheapest-first fill and
+    the next area's price. At least the plain cheapest-first fill (:func:`extras_bound`),
+    ``inf`` when the room is too small. ``idx``, ``pr``, ``dp``, ``bp``: scratch.
     """
     for i in range(r):  # indices by increasing price
         c = price[i]
@@ -402,7 +436,8 @@ def extras_position_bound(
         if r_ec[idx[t]] > 0:
             lam_hi = price[idx[t]]
             break
-    # the areas that can gain at the largest lam tried (price < lam_hi), at every rank
+    # the areas that can gain at the largest lam tried (price < lam_hi), then their prices at
+    # every rank they can take
     nc = 0
     for t in range(r):
         a = idx[t]
@@ -412,50 +447,54 @@ def extras_position_bound(
             continue
         if nc == POSITION_MAX_AREAS:
             return plain
-        for j in range(POSITION_MAX_AREAS):
-            x = arrive[j + 1, r_area[a]] if j + 1 < arrive.shape[0] else np.inf
-            if x < np.inf:
-                pr[nc, j] = r_u[a] + r_q[a] * _slope_integral(x, r, end, acc, sz, tail_sz)
-            else:
-                pr[nc, j] = np.inf
         idx[nc] = a  # idx[:nc] now lists the candidates (their sorted order is kept)
         nc += 1
-    lam_top = -np.inf  # the fill's areas (the first nfill candidates) at the last rank they use
-    if nfill <= nc:
-        for c in range(nfill):
-            if pr[c, nfill - 1] > lam_top:
-                lam_top = pr[c, nfill - 1]
-    if lam_top > lam_hi:
-        lam_top = lam_hi
+    for c in range(nc):
+        a = idx[c]
+        for j in range(nc):
+            x = arrive[j + 1, r_area[a]] if j + 1 < arrive.shape[0] else np.inf
+            if x < np.inf:
+                pr[c, j] = r_u[a] + r_q[a] * _slope_integral(x, nseg, end, acc, sz, tail_sz)
+            else:
+                pr[c, j] = np.inf
+    # B(lam) = lam need - F(lam) is concave (F, a max of convex functions, is convex) and
+    # piecewise linear with breaks at the prices p(c, j): search its breaks in [lam_lo, lam_hi]
+    # (every lam gives a valid bound, so an inexact search only loses tightness)
+    nb = 1
+    bp[0] = lam_lo
+    for c in range(nc):
+        for j in range(nc):
+            v = pr[c, j]
+            if lam_lo < v < lam_hi:
+                bp[nb] = v
+                nb += 1
+    if lam_hi < np.inf:
+        bp[nb] = lam_hi
+        nb += 1
+    bps = np.sort(bp[:nb])
     best = plain
-    for trial in range(3):
-        if trial == 0:
-            lam = lam_lo
-        elif trial == 1:
-            lam = lam_hi
+    lo = 0
+    hi = nb - 1
+    while hi - lo > 2:
+        m1 = lo + (hi - lo) // 3
+        m2 = hi - (hi - lo) // 3
+        b1 = _lagrangian(bps[m1], need, nc, price, idx, pr, r_ec, dp)
+        b2 = _lagrangian(bps[m2], need, nc, price, idx, pr, r_ec, dp)
+        if b1 > best:
+            best = b1
+        if b2 > best:
+            best = b2
+        if b1 < b2:
+            lo = m1 + 1
+        elif b1 > b2:
+            hi = m2 - 1
         else:
-            lam = lam_top
-        if not lam < np.inf or (trial > 0 and lam <= lam_lo) or (trial == 2 and lam == lam_hi):
-            continue
-        na = 0
-        for c in range(nc):
-            if price[idx[c]] >= lam:
-                break
-            na += 1
-        dp[0] = 0.0
-        for m in range(1, 1 << na):
-            pc = popcount(m) - 1
-            v = -1.0
-            for c in range(na):
-                if (m >> c) & 1:
-                    g = lam - pr[c, pc]
-                    w = dp[m ^ (1 << c)] + (r_ec[idx[c]] * g if g > 0.0 else 0.0)
-                    if w > v:
-                        v = w
-            dp[m] = v
-        bound = lam * need - dp[(1 << na) - 1]
-        if bound > best:
-            best = bound
+            lo = m1
+            hi = m2
+    for t in range(lo, hi + 1):
+        b = _lagrangian(bps[t], need, nc, price, idx, pr, r_ec, dp)
+        if b > best:
+            best = b
     return best
 
 @numba.njit(cache=True, nogil=True)
@@ -531,6 +570,13 @@ def expand(
     p_idx = np.empty(n, dtype=np.int64)
     p_pr = np.empty((POSITION_MAX_AREAS, POSITION_MAX_AREAS))
     p_dp = np.empty(1 << POSITION_MAX_AREAS)
+    p_bp = np.empty(POSITION_MAX_AREAS * POSITION_MAX_AREAS + 2)
+    ev_pos = np.empty(n)
+    ev_w = np.empty(n)
+    m_end = np.empty(2 * n)
+    m_acc = np.empty(2 * n)
+    m_sz = np.empty(2 * n)
+    price4 = np.empty(n)
     d0 = dist[0, 1:]
     count = 0
     created = 0
@@ -721,11 +767,69 @@ def expand(
                                 # the other, the j-th of them no earlier than the shortest path
                                 # through j areas ending there (beyond the farthest remaining
                                 # area the tangent point is M + l2)
+                                tail_sz = np.sqrt(mass + l2)
                                 ext3 = extras_position_bound(
                                     need, price, r_ec, r_u, r_q, r_area, arrive, end_d, acc_d,
-                                    sz_d, np.sqrt(mass + l2), r, p_idx, p_pr, p_dp,
+                                    sz_d, r, tail_sz, r, p_idx, p_pr, p_dp, p_bp,
                                 )
                                 if lb2 + ext3 > prune_limit:
+                                    continue
+                                # fourth chance: tangents at the extras of the first fill carried
+                                # to ranked arrivals (its areas ranked in radial order) instead
+                                # of their radial distances; any tangent point is valid, and
+                                # the constant part f(z) - f'(z) X - f(y) <= 0 may be cut at
+                                # any length at least the farthest area's
+                                nf = 0
+                                for j in range(r):
+                                    if take[j] > 0:
+                                        x = arrive[nf + 1, r_area[j]]
+                                        if x < end_d[j]:
+                                            x = end_d[j]
+                                        w = take[j] * r_qq[j]
+                                        t = nf
+                                        while t > 0 and ev_pos[t - 1] > x:
+                                            ev_pos[t] = ev_pos[t - 1]
+                                            ev_w[t] = ev_w[t - 1]
+                                            t -= 1
+                                        ev_pos[t] = x
+                                        ev_w[t] = w
+                                        nf += 1
+                                x_on = xh[0]
+                                y_on = seg_q[0]
+                                at = 0.0
+                                acc = 0.0
+                                const4 = 0.0
+                                n_m = 0
+                                ri = 0
+                                fi = 0
+                                while ri < r or fi < nf:
+                                    nxt = end_d[ri] if ri < r else np.inf
+                                    if fi < nf and ev_pos[fi] < nxt:
+                                        nxt = ev_pos[fi]
+                                    y = mass + l2 + y_on
+                                    z = y + x_on
+                                    sz = np.sqrt(z)
+                                    dx = nxt - at
+                                    const4 += dx * (z * sz - 1.5 * sz * x_on - y * np.sqrt(y))
+                                    acc += dx * sz
+                                    m_end[n_m] = nxt
+                                    m_acc[n_m] = acc
+                                    m_sz[n_m] = sz
+                                    n_m += 1
+                                    at = nxt
+                                    while ri < r and end_d[ri] <= at:
+                                        price4[ri] = r_u[ri] + r_q[ri] * acc
+                                        y_on -= r_qq[ri]
+                                        ri += 1
+                                    while fi < nf and ev_pos[fi] <= at:
+                                        x_on -= ev_w[fi]
+                                        fi += 1
+                                lb4 = e2 + u_rest + k * ((path if path > rad else rad) + const4)
+                                ext4 = extras_position_bound(
+                                    need, price4, r_ec, r_u, r_q, r_area, arrive, m_end, m_acc,
+                                    m_sz, n_m, tail_sz, r, p_idx, p_pr, p_dp, p_bp,
+                                )
+                                if lb4 + ext4 > prune_limit:
                                     continue
                         if ncand >= c_u.shape[0]:
                             c_u = _grow_i32(c_u, ncand + 1)

@@ -355,6 +355,11 @@ def _position_case(seed: int):  # type: ignore[no-untyped-def]
     return need, room, r_u, r_q, end, acc, sz, tail, arrive
 
 
+def _position_scratch(r: int) -> tuple[np.ndarray, ...]:
+    k = kern.POSITION_MAX_AREAS
+    return (np.empty(r, np.int64), np.empty((k, k)), np.empty(1 << k), np.empty(k * k + 2))
+
+
 def _integral(x: float, end: np.ndarray, acc: np.ndarray, sz: np.ndarray, tail: float) -> float:
     if x > end[-1]:
         return float(acc[-1] + (x - end[-1]) * tail)
@@ -370,9 +375,8 @@ def test_extras_position_bound_lies_between_the_plain_fill_and_the_ranked_minimu
     r = len(room)
     price = r_u + r_q * acc
     bound = kern.extras_position_bound(
-        need, price, room, r_u, r_q, np.arange(r), arrive, end, acc, sz, tail, r,
-        np.empty(r, np.int64), np.empty((kern.POSITION_MAX_AREAS,) * 2),
-        np.empty(1 << kern.POSITION_MAX_AREAS))
+        need, price, room, r_u, r_q, np.arange(r), arrive, end, acc, sz, r, tail, r,
+        *_position_scratch(r))
     plain = kern.extras_bound(need, price, room, r, np.empty(r), np.empty(r, np.int64))
     assert plain <= bound * (1 + 1e-12)
     # brute force: amounts per area, and every visiting order of the areas that get some
@@ -395,7 +399,6 @@ def test_extras_position_bound_sees_that_the_near_areas_cannot_all_come_first() 
     room = np.array([2, 2], dtype=np.int64)
     arrive = np.array([[0.0, 0.0], [1.0, 1.0], [3.0, 3.0]])
     bound = kern.extras_position_bound(
-        4, ones + ones, room, ones, ones, np.arange(2), arrive, ones, ones, ones, 1.0, 2,
-        np.empty(2, np.int64), np.empty((kern.POSITION_MAX_AREAS,) * 2),
-        np.empty(1 << kern.POSITION_MAX_AREAS))
+        4, ones + ones, room, ones, ones, np.arange(2), arrive, ones, ones, ones, 2, 1.0, 2,
+        *_position_scratch(2))
     assert bound == pytest.approx(2 * 2.0 + 2 * 4.0)  # the plain fill says 8
