@@ -297,11 +297,12 @@ POSITION_MAX_AREAS = 8
 
 @numba.njit(cache=True, nogil=True)
 def arrival_bounds(hk: np.ndarray, n: int) -> np.ndarray:
-    """``A[j, i]``: the shortest path from the base through ``j`` areas that ends at area ``i``.
+    """``A[j, i]``: the shortest path from the base through at least ``j`` areas ending at ``i``.
 
-    An area that a path from the base visits ``j``-th is reached after at least ``A[j, i]``
-    (``inf`` where no such path exists, ``A[1, i] = d(0, i)``): the least entry ``(mask, i)`` of
-    the compact Held-Karp table ``hk`` over the masks of popcount ``j``. Row 0 is 0.
+    An area that a path from the base visits ``j``-th or later is reached after at least
+    ``A[j, i]``: the least entry ``(mask, i)`` of the compact Held-Karp table ``hk`` over the
+    masks of popcount ``j`` or more (``A[1, i] = d(0, i)`` up to the table's rounding down).
+    Row 0 is 0.
     """
     out = np.full((n + 1, n), np.inf)
     out[0, :] = 0.0
@@ -314,6 +315,12 @@ def arrival_bounds(hk: np.ndarray, n: int) -> np.ndarray:
                 if hk[slot + t] < out[pc, i]:
                     out[pc, i] = hk[slot + t]
                 t += 1
+    # "at least j areas": the least over j' >= j (the same with the triangle inequality, but
+    # then it does not rest on it, nor on rounding)
+    for j in range(n - 1, 0, -1):
+        for i in range(n):
+            if out[j + 1, i] < out[j, i]:
+                out[j, i] = out[j + 1, i]
     return out
 
 
@@ -374,6 +381,7 @@ def extras_position_bound(
     r_u: np.ndarray,
     r_q: np.ndarray,
     r_area: np.ndarray,
+    d_rad: np.ndarray,
     arrive: np.ndarray,
     end: np.ndarray,
     acc: np.ndarray,
@@ -388,16 +396,17 @@ def extras_position_bound(
 ) -> float:
     """A lower bound on the extras' energy that knows the areas with extras are visited in turn.
 
-    Remaining area ``i`` (radial order, area ``r_area[i]``) prices one more unit at
-    ``price[i] = r_u[i] + r_q[i] acc[i]``: its seeding plus the slope integral of its weight
-    from the base to its radial distance ``end[i]`` (``acc``, ``sz``, ``tail_sz``: the
-    integral's values at the ends ``end[:nseg]`` of its steps, the steps and the slope beyond).
+    Remaining area ``i`` (radial order, area ``r_area[i]``, radial distance ``d_rad[i]``) prices
+    one more unit at ``price[i] = r_u[i] + r_q[i] S(d_rad[i])``: its seeding plus the slope
+    integral ``S`` of its weight from the base to its radial distance (``S`` is given by its
+    values ``acc`` at the ends ``end[:nseg]`` of its steps, the steps ``sz`` and the slope
+    ``tail_sz`` beyond).
     The area with extras that
     the path visits ``j``-th among them (``j = 0, 1, ...``) is at least its ``j + 1``-th area,
     so its extras ride at least ``arrive[j + 1, area]`` (:func:`arrival_bounds`): price
-    ``p(i, j) = r_u[i] + r_q[i] S(arrive[j + 1, r_area[i]])``. For any ``lam`` (weak duality of
-    the fill) the least energy of ``need`` extras is at least ``lam need - max_rank sum_i
-    room_i (lam - p(i, rank(i)))^+`` over one-to-one rankings of the areas with
+    ``p(i, j) = r_u[i] + r_q[i] S(max(d_rad[i], arrive[j + 1, r_area[i]]))``. For any ``lam``
+    (weak duality of the fill) the least energy of ``need`` extras is at least ``lam need -
+    max_rank sum_i room_i (lam - p(i, rank(i)))^+`` over one-to-one rankings of the areas with
     ``price[i] < lam`` (those above ``lam`` gain nothing at any rank); the best ranking is a
     subset DP over at most :data:`POSITION_MAX_AREAS` areas. ``lam`` is searched (ternary, over
     the sorted breaks ``p(i, j)``) between the marginal price of the cheapest-first fill and
@@ -453,6 +462,8 @@ def extras_position_bound(
         a = idx[c]
         for j in range(nc):
             x = arrive[j + 1, r_area[a]] if j + 1 < arrive.shape[0] else np.inf
+            if x < d_rad[a]:  # its radial distance holds anyway: then p(a, 0) = price[a]
+                x = d_rad[a]
             if x < np.inf:
                 pr[c, j] = r_u[a] + r_q[a] * _slope_integral(x, nseg, end, acc, sz, tail_sz)
             else:
@@ -769,8 +780,8 @@ def expand(
                                 # area the tangent point is M + l2)
                                 tail_sz = np.sqrt(mass + l2)
                                 ext3 = extras_position_bound(
-                                    need, price, r_ec, r_u, r_q, r_area, arrive, end_d, acc_d,
-                                    sz_d, r, tail_sz, r, p_idx, p_pr, p_dp, p_bp,
+                                    need, price, r_ec, r_u, r_q, r_area, end_d, arrive, end_d,
+                                    acc_d, sz_d, r, tail_sz, r, p_idx, p_pr, p_dp, p_bp,
                                 )
                                 if lb2 + ext3 > prune_limit:
                                     continue
@@ -826,8 +837,8 @@ def expand(
                                         fi += 1
                                 lb4 = e2 + u_rest + k * ((path if path > rad else rad) + const4)
                                 ext4 = extras_position_bound(
-                                    need, price4, r_ec, r_u, r_q, r_area, arrive, m_end, m_acc,
-                                    m_sz, n_m, tail_sz, r, p_idx, p_pr, p_dp, p_bp,
+                                    need, price4, r_ec, r_u, r_q, r_area, end_d, arrive, m_end,
+                                    m_acc, m_sz, n_m, tail_sz, r, p_idx, p_pr, p_dp, p_bp,
                                 )
                                 if lb4 + ext4 > prune_limit:
                                     continue

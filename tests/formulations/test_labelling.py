@@ -331,6 +331,7 @@ def test_arrival_bounds_are_the_shortest_paths_through_j_areas() -> None:
             )
             assert arrive[j, end] == pytest.approx(best, rel=1e-12)
     assert np.allclose(arrive[1], inst.dist[0, 1:])
+    assert np.all(np.diff(arrive[1:], axis=0) >= 0)  # through more areas: never shorter
 
 
 def _position_case(seed: int):  # type: ignore[no-untyped-def]
@@ -375,7 +376,7 @@ def test_extras_position_bound_lies_between_the_plain_fill_and_the_ranked_minimu
     r = len(room)
     price = r_u + r_q * acc
     bound = kern.extras_position_bound(
-        need, price, room, r_u, r_q, np.arange(r), arrive, end, acc, sz, r, tail, r,
+        need, price, room, r_u, r_q, np.arange(r), end, arrive, end, acc, sz, r, tail, r,
         *_position_scratch(r))
     plain = kern.extras_bound(need, price, room, r, np.empty(r), np.empty(r, np.int64))
     assert plain <= bound * (1 + 1e-12)
@@ -399,6 +400,6 @@ def test_extras_position_bound_sees_that_the_near_areas_cannot_all_come_first() 
     room = np.array([2, 2], dtype=np.int64)
     arrive = np.array([[0.0, 0.0], [1.0, 1.0], [3.0, 3.0]])
     bound = kern.extras_position_bound(
-        4, ones + ones, room, ones, ones, np.arange(2), arrive, ones, ones, ones, 2, 1.0, 2,
+        4, ones + ones, room, ones, ones, np.arange(2), ones, arrive, ones, ones, ones, 2, 1.0, 2,
         *_position_scratch(2))
     assert bound == pytest.approx(2 * 2.0 + 2 * 4.0)  # the plain fill says 8

@@ -58,7 +58,7 @@ def test_labelling_equals_the_milp_at_n8(family: str) -> None:
 
 def test_memory_guard_inside_the_search_keeps_a_valid_bound() -> None:
     """A limit just above the tables: the search starts, then stops cleanly with its bound."""
-    inst = generate_family("centre", 1000, 12, 9201)
+    inst = generate_family("centre", 1000, 14, 9201)
     full = solve_labelling(inst, None)
     limit_gb = (table_bytes(inst.n) + 20_000) / 2**30
     res = solve_labelling(inst, None, memory_limit_gb=limit_gb)
