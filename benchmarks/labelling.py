@@ -16,6 +16,7 @@ Timings are wall clock on a shared 2-core machine.
 from __future__ import annotations
 
 import argparse
+import json
 import resource
 import sys
 import time
@@ -25,6 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import SCENARIOS, generate_set
 from grassland.core.instance import Instance, read_instance
@@ -249,6 +251,49 @@ def unseen_crosscheck(
     return pd.DataFrame(rows)
 
 
+def rerun_comparison(
+    set_name: str, rerun_dir: Path, out_path: Path, exact_dir: Path = ROOT / "results" / "exact"
+) -> pd.DataFrame:
+    """Compare a re-proof of a set (``references --exact-dir RERUN_DIR``) with its references.
+
+    One row per instance: the committed optimum and labels, the re-run's status, optimum,
+    labels, CPU and threads, and whether the two optima agree (both proven and equal).
+    """
+    def load(path: Path) -> pd.DataFrame:
+        df = pd.read_csv(path)
+        stats = df["stats"].map(json.loads)
+        params = df["params"].map(json.loads)
+        return pd.DataFrame({
+            "instance": df["instance"], "status": df["exact_status"],
+            "optimum": df["upper_bound"], "restored": df["restored"],
+            "labels": stats.map(lambda s: s.get("labels")),
+            "cpu_s": stats.map(lambda s: s.get("cpu_s")),
+            "threads": params.map(lambda p: p.get("threads")),
+        })  # fmt: skip
+
+    old = load(exact_dir / f"{set_name}.csv")
+    new = load(rerun_dir / f"{set_name}.csv")
+    both = old.merge(new, on="instance", suffixes=("_committed", "_rerun"))
+    if both.empty:
+        raise InputError(f"no instance of {set_name} in both {exact_dir} and {rerun_dir}")
+    out = pd.DataFrame({
+        "instance": both["instance"],
+        "committed_optimum": both["optimum_committed"],
+        "rerun_status": both["status_rerun"],
+        "rerun_optimum": both["optimum_rerun"],
+        "agree": (both["status_committed"] == "optimal") & (both["status_rerun"] == "optimal")
+        & (both["optimum_committed"] == both["optimum_rerun"])
+        & (both["restored_rerun"] == both["optimum_rerun"]),
+        "committed_labels": both["labels_committed"],
+        "rerun_labels": both["labels_rerun"],
+        "committed_cpu_s": both["cpu_s_committed"],
+        "rerun_cpu_s": both["cpu_s_rerun"],
+        "rerun_threads": both["threads_rerun"],
+    })  # fmt: skip
+    _write(out, out_path)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.labelling")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -274,6 +319,12 @@ def main(argv: list[str] | None = None) -> int:
     u.add_argument(
         "--out", type=Path, default=ROOT / "results" / "bench" / "labelling_unseen.csv"
     )
+    rr = sub.add_parser("rerun", help="compare a re-proof of a set with its references")
+    rr.add_argument("--set", default="large")
+    rr.add_argument("--rerun-dir", type=Path, required=True)
+    rr.add_argument(
+        "--out", type=Path, default=ROOT / "results" / "bench" / "labelling_large_rerun.csv"
+    )
     b = sub.add_parser("bench")
     b.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     b.add_argument("--quick", action="store_true")
@@ -290,6 +341,11 @@ def main(argv: list[str] | None = None) -> int:
             args.n,
             args.time_limit,
         )
+    elif args.cmd == "rerun":
+        df = rerun_comparison(args.set, args.rerun_dir, args.out)
+        print(f"{int(df['agree'].sum())} of {len(df)} agree; labels "
+              f"{int(df['committed_labels'].sum()):,} -> {int(df['rerun_labels'].sum()):,}; "
+              f"CPU {df['committed_cpu_s'].sum():.0f} s -> {df['rerun_cpu_s'].sum():.0f} s")
     elif args.cmd == "crosscheck":
         df = reference_crosscheck(args.exact_dir, args.out)
         print(f"{int(df['agree'].sum())} of {len(df)} agree; plans feasible: "

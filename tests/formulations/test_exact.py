@@ -318,3 +318,21 @@ def test_bench_summary_reads_targets() -> None:
     s = summary(times).set_index("n")
     assert s.loc[8, "median_s"] == 3.0 and s.loc[8, "max_s"] == 9.0 and s.loc[8, "target_met"]
     assert not s.loc[10, "target_met"] and s.loc[10, "optimal"] == 1
+
+
+def test_rerun_comparison_of_a_set_with_its_references(tmp_path: Path) -> None:
+    import shutil
+
+    from benchmarks.labelling import ROOT, rerun_comparison
+
+    exact = ROOT / "results" / "exact"
+    shutil.copy(exact / "large.csv", tmp_path / "large.csv")  # a re-run that changed nothing
+    out = rerun_comparison("large", tmp_path, tmp_path / "cmp.csv", exact)
+    assert len(out) == 30 and out["agree"].all()
+    assert (out["committed_labels"] == out["rerun_labels"]).all()
+    df = pd.read_csv(exact / "large.csv")
+    df.loc[0, "upper_bound"] += 1  # a re-run that disagrees on one instance
+    df.to_csv(tmp_path / "large.csv", index=False)
+    out = rerun_comparison("large", tmp_path, tmp_path / "cmp.csv", exact)
+    assert int(out["agree"].sum()) == 29
+    assert (tmp_path / "cmp.csv").exists()
