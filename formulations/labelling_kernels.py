@@ -232,6 +232,18 @@ def _grow_i16(a: np.ndarray, need: int) -> np.ndarray:
     return b
 
 
+@numba.njit(cache=True, inline="always")
+def _insert_sorted(keys: np.ndarray, vals: np.ndarray, n: int, key: float, val) -> None:  # type: ignore[no-untyped-def]
+    """Insert ``(key, val)`` into the first ``n`` entries of ``keys``/``vals``, sorted by key."""
+    j = n
+    while j > 0 and keys[j - 1] > key:
+        keys[j] = keys[j - 1]
+        vals[j] = vals[j - 1]
+        j -= 1
+    keys[j] = key
+    vals[j] = val
+
+
 @numba.njit(cache=True)
 def extras_bound(
     need: int,
@@ -248,15 +260,7 @@ def extras_bound(
     ``cost``/``room`` are scratch.
     """
     for i in range(r):
-        c = price[i]
-        e = r_ec[i]
-        j = i
-        while j > 0 and cost[j - 1] > c:
-            cost[j] = cost[j - 1]
-            room[j] = room[j - 1]
-            j -= 1
-        cost[j] = c
-        room[j] = e
+        _insert_sorted(cost, room, i, price[i], r_ec[i])
     total = 0.0
     left = need
     for i in range(r):
@@ -796,14 +800,7 @@ def expand(
                                         x = arrive[nf + 1, r_area[j]]
                                         if x < end_d[j]:
                                             x = end_d[j]
-                                        w = take[j] * r_qq[j]
-                                        t = nf
-                                        while t > 0 and ev_pos[t - 1] > x:
-                                            ev_pos[t] = ev_pos[t - 1]
-                                            ev_w[t] = ev_w[t - 1]
-                                            t -= 1
-                                        ev_pos[t] = x
-                                        ev_w[t] = w
+                                        _insert_sorted(ev_pos, ev_w, nf, x, take[j] * r_qq[j])
                                         nf += 1
                                 x_on = xh[0]
                                 y_on = seg_q[0]
