@@ -404,10 +404,9 @@ def extras_position_bound(
     one more unit at ``price[i] = r_u[i] + r_q[i] S(d_rad[i])``: its seeding plus the slope
     integral ``S`` of its weight from the base to its radial distance (``S`` is given by its
     values ``acc`` at the ends ``end[:nseg]`` of its steps, the steps ``sz`` and the slope
-    ``tail_sz`` beyond).
-    The area with extras that
-    the path visits ``j``-th among them (``j = 0, 1, ...``) is at least its ``j + 1``-th area,
-    so its extras ride at least ``arrive[j + 1, area]`` (:func:`arrival_bounds`): price
+    ``tail_sz`` beyond). The area with extras that the path visits ``j``-th among them (``j = 0,
+    1, ...``) is at least its ``j + 1``-th area, so its extras ride at least
+    ``arrive[j + 1, area]`` (:func:`arrival_bounds`): price
     ``p(i, j) = r_u[i] + r_q[i] S(max(d_rad[i], arrive[j + 1, r_area[i]]))``. For any ``lam``
     (weak duality of the fill) the least energy of ``need`` extras is at least ``lam need -
     max_rank sum_i room_i (lam - p(i, rank(i)))^+`` over one-to-one rankings of the areas with
@@ -415,7 +414,9 @@ def extras_position_bound(
     subset DP over at most :data:`POSITION_MAX_AREAS` areas. ``lam`` is searched (ternary, over
     the sorted breaks ``p(i, j)``) between the marginal price of the cheapest-first fill and
     the next area's price. At least the plain cheapest-first fill (:func:`extras_bound`),
-    ``inf`` when the room is too small. ``idx``, ``pr``, ``dp``, ``bp``: scratch.
+    ``inf`` when the room is too small. ``idx``, ``pr``, ``dp``, ``bp``: scratch. (The caller
+    tries the plain fill on the same prices first, with :func:`extras_bound`: its direct sort is
+    cheaper, and it prunes most labels before this one is needed.)
     """
     for i in range(r):  # indices by increasing price
         c = price[i]
