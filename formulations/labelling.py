@@ -61,7 +61,7 @@ from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
 from grassland.core.result import ExactStats, Result
-from grassland.core.tours import held_karp_table, nearest_neighbour_tour
+from grassland.core.tours import nearest_neighbour_tour
 
 from . import labelling_kernels as kern
 
@@ -75,6 +75,9 @@ MAX_AREAS = 26
 PRUNE_RTOL = 1e-12
 #: Orders of the feasibility targets (see :func:`solve_labelling`).
 SCHEDULES = ("descend", "ascend")
+#: Load dominance (a heavier label may dominate a lighter one; docs/labelling.md), used when the
+#: seed capacity cannot bind.
+LOAD_DOMINANCE = True
 
 
 @dataclass
@@ -109,6 +112,7 @@ class _Data:
     limit: float
     prune_limit: float
     seed_cap: float
+    load_dominance: bool = False
 
 
 def _table_rows(n: int) -> int:
@@ -138,10 +142,12 @@ HK_SECONDS, ROW_SECONDS = 2.4e-9, 2.5e-9
 
 
 def table_seconds(n: int, threads: int = 1) -> float:
-    """Estimated wall clock to build the tables for ``n`` areas (the rows share ``threads``)."""
+    """Estimated wall clock to build the tables for ``n`` areas: the Held-Karp table and the rows
+    are single-threaded jobs shared by ``threads`` threads (no less than the Held-Karp job)."""
     work = float(1 << n) * n * n
     rows = _table_rows(n)
-    return HK_SECONDS * work + ROW_SECONDS * work / 4 * rows / max(1, min(threads, rows))
+    hk, row = HK_SECONDS * work, ROW_SECONDS * work / 4
+    return max(hk, (hk + row * rows) / max(1, min(threads, rows + 1)))
 
 
 def _data(inst: Instance, threads: int = 1) -> _Data:
@@ -154,8 +160,10 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
         top = min(top, inst.energy_limit / inst.seeding.eta)
     breakpoints = _table_rows(n)
     tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
-    tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, threads)
-    hk = held_karp_table(dist, n, kern.table_dtype(n))
+    tab, hk = kern.load_path_tables(
+        dist, q, n, float(inst.mass), tab_loads, threads, hk_dtype=kern.table_dtype(n)
+    )
+    assert hk is not None
     return _Data(
         n=n,
         q=np.ascontiguousarray(inst.q, dtype=float),
@@ -172,6 +180,7 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
         limit=float(inst.energy_limit),
         prune_limit=float(inst.energy_limit) * (1.0 + PRUNE_RTOL),
         seed_cap=inst.seed_limit,
+        load_dominance=LOAD_DOMINANCE and inst.seed_limit >= top,
     )
 
 
@@ -199,6 +208,7 @@ def _expand(data: _Data, masks: np.ndarray, prev: dict[str, Any], pos: np.ndarra
         data.seed_cap,
         target,
         data.n,
+        data.load_dominance,
     )
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from grassland.core.tours import hk_index, popcount, prefix_popcount
+from grassland.core.tours import held_karp_table, hk_index, popcount, prefix_popcount
 
 
 @numba.njit(cache=True)
@@ -141,29 +141,37 @@ def load_path_scratch_bytes(n: int) -> int:
 
 
 def load_path_tables(
-    dist: np.ndarray, q: np.ndarray, n: int, mass: float, loads: np.ndarray, threads: int = 1
-) -> np.ndarray:
-    """:func:`load_path_table` for every load of ``loads`` (rows), on ``threads`` threads."""
+    dist: np.ndarray, q: np.ndarray, n: int, mass: float, loads: np.ndarray, threads: int = 1,
+    hk_dtype: type | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """:func:`load_path_table` for every load of ``loads`` (rows), on ``threads`` threads.
+
+    With ``hk_dtype``, the compact Held-Karp table (:func:`grassland.core.tours.held_karp_table`)
+    is built as one more job of the same pool, first, so that on two threads one builds it while
+    the other builds rows (51 s for it and about 13 s a row at N = 25, each single-threaded).
+    Returns the rows and the Held-Karp table (``None`` without ``hk_dtype``).
+    """
     from concurrent.futures import ThreadPoolExecutor
 
     dtype = table_dtype(n)
     shrink = 1.0 if dtype == np.float64 else 1.0 - 2.0**-23
     tab: np.ndarray = np.zeros((loads.shape[0], 1 << n), dtype=dtype)
-    if loads.shape[0] == 0:
-        return tab
-    rank = layer_ranks(n)
+    rank = layer_ranks(n) if loads.shape[0] else np.zeros(0, dtype=np.int32)
     if threads <= 1:
+        hk = None if hk_dtype is None else held_karp_table(dist, n, hk_dtype)
         for b in range(loads.shape[0]):
             load_path_table(dist, q, n, mass, float(loads[b]), rank, tab[b], shrink)
-        return tab
+        return tab, hk
     with ThreadPoolExecutor(threads) as pool:
+        hk_job = None if hk_dtype is None else pool.submit(held_karp_table, dist, n, hk_dtype)
         futures = [
             pool.submit(load_path_table, dist, q, n, mass, float(loads[b]), rank, tab[b], shrink)
             for b in range(loads.shape[0])
         ]
         for f in futures:
             f.result()
-    return tab
+        hk = None if hk_job is None else hk_job.result()
+    return tab, hk
 
 
 @numba.njit(cache=True)
@@ -513,6 +521,37 @@ def extras_position_bound(
             best = b
     return best
 
+
+@numba.njit(cache=True, inline="always")
+def flight_room(e_b: float, u_b: int, target: int, r: int, u_rest: float, u_min: float,
+                limit: float) -> float:
+    """Most energy a completion of a label ``(U, E) = (u_b, e_b)`` that reaches ``target`` can
+    spend in flight: the battery less ``E``, one unit of work at each of the ``r`` remaining areas
+    (``u_rest``) and the missing ``target - u_b - r`` units at the cheapest work ``u_min``."""
+    need = target - u_b - r
+    room = limit - e_b - u_rest
+    if need > 0:
+        room -= need * u_min
+    return room if room > 0.0 else 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def load_dominates(u_a: int, l_a: float, e_a: float, u_b: int, l_b: float, e_b: float,
+                   mass: float, room_b: float) -> bool:
+    """Load dominance (valid when the seed capacity cannot bind): label ``A`` dominates ``B`` of
+    its bucket if ``U_A >= U_B`` and ``E_A + rho F_B <= E_B``, ``rho = ((M + L_A) / (M + L_B))^1.5
+    - 1`` and ``F_B = room_b`` (:func:`flight_room`). Every leg of a completion carries
+    ``L + X`` (``X >= 0``) and its cost grows from ``B`` to ``A`` by at most the factor ``rho + 1``
+    (the ratio falls with ``X``), so any completion of ``B`` within the battery that reaches the
+    target costs no more behind ``A``. With ``L_A <= L_B`` this is the plain rule."""
+    if u_a < u_b:
+        return False
+    if l_a <= l_b:
+        return e_a <= e_b
+    x = (mass + l_a) / (mass + l_b)
+    return e_a + (x * np.sqrt(x) - 1.0) * room_b <= e_b
+
+
 @numba.njit(cache=True, nogil=True)
 def expand(
     masks: np.ndarray,
@@ -537,6 +576,7 @@ def expand(
     seed_cap: float,
     target: int,
     n: int,
+    load_dominance: bool,
 ):  # type: ignore[no-untyped-def]
     """Labels of the next stage for the new ``masks`` (pull: each new bucket reads its parents).
 
@@ -593,6 +633,7 @@ def expand(
     m_acc = np.empty(2 * n)
     m_sz = np.empty(2 * n)
     price4 = np.empty(n)
+    keep2 = np.empty(1024, dtype=np.int64)
     d0 = dist[0, 1:]
     count = 0
     created = 0
@@ -643,6 +684,10 @@ def expand(
             if r_qq[t] < q_min:
                 q_min = r_qq[t]
         u_cap = target - r  # a suffix never needs more units than the target leaves it
+        u_min = np.inf  # cheapest work of one more unit at a remaining area
+        for t in range(r):
+            if r_u[t] < u_min:
+                u_min = r_u[t]
         # a cheap floor of the extras part for the whole mask: every suffix of ``mask`` carries
         # at least q(mask), so prices at that load are below the prices of any label here
         q_mask = 0.0
@@ -871,6 +916,7 @@ def expand(
                 o_e = _grow_f(o_e, need_room)
                 o_par = _grow_i64(o_par, need_room)
                 o_sig = _grow_i16(o_sig, need_room)
+            count0 = count
             for oi in range(ncand):
                 ci = order[oi]
                 uu = c_u[ci]
@@ -887,6 +933,39 @@ def expand(
                 o_par[count] = c_par[ci]
                 o_sig[count] = c_sig[ci]
                 count += 1
+            if load_dominance and count - count0 > 1:
+                # load dominance: the survivors in decreasing load, each against the (up to
+                # 64) nearest heavier survivors
+                if keep2.shape[0] < count - count0:
+                    keep2 = np.empty(2 * (count - count0), dtype=np.int64)
+                nk = 0
+                for bi_ in range(count - 1, count0 - 1, -1):
+                    ub = o_u[bi_]
+                    lb_ = o_l[bi_]
+                    eb = o_e[bi_]
+                    room_b = flight_room(eb, ub, target, r, u_rest, u_min, prune_limit)
+                    dom = False
+                    lo_t = nk - 64
+                    if lo_t < 0:
+                        lo_t = 0
+                    for t in range(nk - 1, lo_t - 1, -1):
+                        a = keep2[t]
+                        if load_dominates(o_u[a], o_l[a], o_e[a], ub, lb_, eb, mass, room_b):
+                            dom = True
+                            break
+                    if not dom:
+                        keep2[nk] = bi_
+                        nk += 1
+                if nk < count - count0:
+                    for t in range(nk):
+                        src = keep2[nk - 1 - t]
+                        dst = count0 + t
+                        o_u[dst] = o_u[src]
+                        o_l[dst] = o_l[src]
+                        o_e[dst] = o_e[src]
+                        o_par[dst] = o_par[src]
+                        o_sig[dst] = o_sig[src]
+                    count = count0 + nk
     off[nm * stride] = count
     return (
         off,

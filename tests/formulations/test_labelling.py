@@ -274,7 +274,7 @@ def test_held_karp_matches_enumeration(dtype: type) -> None:
 def test_load_path_table_is_a_lower_bound_on_every_path() -> None:
     inst = generate(900, 5, 4)
     loads = np.array([0.0, 10.0, 40.0])
-    tab = kern.load_path_tables(np.ascontiguousarray(inst.dist), inst.q.copy(), inst.n,
+    tab, _hk = kern.load_path_tables(np.ascontiguousarray(inst.dist), inst.q.copy(), inst.n,
                                 inst.mass, loads)
     rest = [0, 2, 3]
     mask = sum(1 << i for i in rest)
@@ -403,3 +403,104 @@ def test_extras_position_bound_sees_that_the_near_areas_cannot_all_come_first() 
         4, ones + ones, room, ones, ones, np.arange(2), ones, arrive, ones, ones, ones, 2, 1.0, 2,
         *_position_scratch(2))
     assert bound == pytest.approx(2 * 2.0 + 2 * 4.0)  # the plain fill says 8
+
+
+def suffix_label(
+    inst: Instance, order: tuple[int, ...], sig: tuple[int, ...]
+) -> tuple[int, float, float]:
+    """``(U, L, E)`` of the suffix ``order`` (areas in tour order, then the base), as the search
+    builds it: each leg carries the seeds of the areas after it."""
+    nodes = [a + 1 for a in order] + [0]
+    load = energy = 0.0
+    for pos in range(len(order) - 1, -1, -1):
+        a = order[pos]
+        energy += inst.k * inst.dist[nodes[pos], nodes[pos + 1]] * (inst.mass + load) ** 1.5
+        load += inst.q[a] * sig[pos]
+        energy += inst.unit_energy[a] * sig[pos]
+    return sum(sig), load, energy
+
+
+def sigmas_of(inst: Instance, order: tuple[int, ...]) -> list[tuple[int, ...]]:
+    return list(itertools.product(*[range(1, int(inst.cap[a]) + 1) for a in order]))
+
+
+@pytest.mark.parametrize("side, battery", [(300, 3e6), (600, 5e6), (1000, 8e6)])
+def test_load_dominance_keeps_every_completion(side: float, battery: float) -> None:
+    """The load-dominance rule of the search: whenever it says a heavier label ``A`` dominates
+    ``B`` of a bucket ``(S, f)`` for a target ``T``, every completion (each order of the remaining
+    areas, each sigma) that takes ``B`` to ``T`` within the battery takes ``A`` there with no more
+    energy (the evaluator's). Every pair of labels of the 2- and 3-area suffixes of a 5-area
+    instance, every target."""
+    rng = np.random.default_rng(side)
+    areas = tuple(
+        Area(i + 1, float(rng.uniform(0, side)), float(rng.uniform(0, side)),
+             float(rng.uniform(0.3, 0.8)), 3)
+        for i in range(5)
+    )
+    inst = Instance(f"dom-{side}", (0.0, 0.0), battery, areas)
+    n, limit = inst.n, inst.energy_limit
+    fired = witnessed = 0
+    for size in (2, 3):
+        for suffix_set in itertools.combinations(range(n), size):
+            rest = [a for a in range(n) if a not in suffix_set]
+            r = len(rest)
+            u_rest, u_min = float(inst.unit_energy[rest].sum()), float(inst.unit_energy[rest].min())
+            comps = [(co, cs) for co in itertools.permutations(rest) for cs in sigmas_of(inst, co)]
+            comp_units = np.array([sum(cs) for _co, cs in comps])
+            for f in suffix_set:
+                labels = [(o, s) for o in itertools.permutations(suffix_set) if o[0] == f
+                          for s in sigmas_of(inst, o)]  # fmt: skip
+                vals = [suffix_label(inst, o, s) for o, s in labels]
+                # plan energies, completions by labels: the evaluator's own numbers
+                plan_e = np.empty((len(comps), len(labels)))
+                for j, (o, s) in enumerate(labels):
+                    for co in itertools.permutations(rest):
+                        rows = [i for i, (c, _cs) in enumerate(comps) if c == co]
+                        sig = np.array([comps[i][1] + s for i in rows])
+                        plan_e[rows, j] = energy_batch(inst, np.array(co + o), sig)
+                # the labels are the search's: a whole plan is its suffix plus the first leg
+                co, cs = comps[0]
+                u0, l0, e0 = suffix_label(inst, co + labels[0][0], cs + labels[0][1])
+                first = inst.k * inst.dist[0, co[0] + 1] * (inst.mass + l0) ** 1.5
+                assert plan_e[0, 0] == pytest.approx(e0 + first, rel=1e-12)
+                for target in range(n, int(inst.cap.sum()) + 1):
+                    for ia, (ua, la, ea) in enumerate(vals):
+                        for ib, (ub, lb, eb) in enumerate(vals):
+                            if ia == ib or la <= lb or max(ua, ub) > target - r:
+                                continue  # the search keeps at most target - |R| units
+                            room = kern.flight_room(eb, ub, target, r, u_rest, u_min, limit)
+                            if not kern.load_dominates(ua, la, ea, ub, lb, eb, inst.mass, room):
+                                continue
+                            fired += 1
+                            ok_b = (plan_e[:, ib] <= limit) & (comp_units + ub >= target)
+                            witnessed += int(ok_b.any())
+                            assert (plan_e[ok_b, ia] <= plan_e[ok_b, ib] * (1 + 1e-12)).all()
+                            assert ua >= ub
+    assert fired > 1000 and witnessed > 100  # the rule is not vacuous here
+
+
+def test_load_dominance_is_off_when_the_seed_capacity_can_bind() -> None:
+    from grassland.formulations.labelling import _data
+
+    free = tiny(11, 4, 3, 3.0e6)
+    capped = tiny(11, 4, 3, 3.0e6, seed_capacity=12.0)
+    ample = tiny(11, 4, 3, 3.0e6, seed_capacity=1e6)
+    assert _data(free).load_dominance and _data(ample).load_dominance
+    assert not _data(capped).load_dominance
+
+
+@pytest.mark.parametrize("name", ["small-s900-n7-i1", "paper-s800-n15-i2"])
+def test_load_dominance_proves_the_same_optimum_with_fewer_labels(
+    name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from grassland.formulations import labelling
+
+    inst = read_instance(INSTANCES / f"{name}.json")
+    on = solve_labelling(inst, None)
+    monkeypatch.setattr(labelling, "LOAD_DOMINANCE", False)
+    off = solve_labelling(inst, None)
+    assert on.exact.status == off.exact.status == "optimal"
+    assert on.exact.upper_bound == off.exact.upper_bound
+    assert on.stats["labels_kept"] <= off.stats["labels_kept"]
+    if inst.n >= 15:
+        assert on.stats["labels_kept"] < off.stats["labels_kept"]
