@@ -187,9 +187,15 @@ def reference_crosscheck(exact_dir: Path, out_path: Path) -> pd.DataFrame:
     """Labelling against the committed MILP references ``exact_dir/n*.csv`` (``make exact``)."""
     from grassland.formulations.labelling import solve_labelling
 
+    from benchmarks.scale import read_csv_of
+
     rows = []
-    for path in sorted(exact_dir.glob("n*.csv")):
-        ref = pd.read_csv(path)
+    paths = sorted(exact_dir.glob("n*.csv"))
+    if not paths:
+        raise SystemExit(f"{exact_dir}: no n*.csv reference files (write them with `make exact`)")
+    for path in paths:
+        ref = read_csv_of(path, ("instance", "exact_status", "upper_bound"), "crosscheck",
+                          writer="make exact N=...")  # fmt: skip
         for rec in ref.itertuples():
             inst = read_instance(ROOT / "instances" / f"{rec.instance}.json")
             lab = solve_labelling(inst, None)
@@ -259,8 +265,12 @@ def rerun_comparison(
     One row per instance: the committed optimum and labels, the re-run's status, optimum,
     labels, CPU and threads, and whether the two optima agree (both proven and equal).
     """
+    from benchmarks.scale import read_csv_of
+
     def load(path: Path) -> pd.DataFrame:
-        df = pd.read_csv(path)
+        columns = ("instance", "exact_status", "upper_bound", "restored", "stats", "params")
+        writer = "python -m benchmarks.labelling references --exact-dir ..."
+        df = read_csv_of(path, columns, "rerun", writer=writer)
         stats = df["stats"].map(json.loads)
         params = df["params"].map(json.loads)
         return pd.DataFrame({
@@ -329,6 +339,14 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     b.add_argument("--quick", action="store_true")
     args = p.parse_args(argv)
+    try:
+        _dispatch(args)
+    except InputError as exc:  # a user's mistake: one line, no traceback
+        raise SystemExit(f"python -m benchmarks.labelling {args.cmd}: {exc}") from None
+    return 0
+
+
+def _dispatch(args: argparse.Namespace) -> None:
     if args.cmd == "references":
         references(args.set, args.exact_dir, args.time_limit, args.threads)
     elif args.cmd == "milp":
@@ -352,7 +370,6 @@ def main(argv: list[str] | None = None) -> int:
               f"{int(df['plan_feasible'].sum())}")
     else:
         run(args.out_dir, args.quick)
-    return 0
 
 
 if __name__ == "__main__":

@@ -534,14 +534,16 @@ SELECT_METHODS = (("greedy", "greedy"), ("chapbilm", "CHAPBILM"), ("coop-dp", "c
 SELECT_COUNTS = ("chapbilm_beats_greedy", "greedy_beats_chapbilm", "coop_dp_optimal")
 
 
-def read_csv_of(path: Path, columns: tuple[str, ...], kind: str) -> pd.DataFrame:
-    """A CSV written by ``python -m benchmarks.scale <kind>``; a missing, empty or foreign file
-    exits with one message (no traceback)."""
+def read_csv_of(
+    path: Path, columns: tuple[str, ...], kind: str, writer: str | None = None
+) -> pd.DataFrame:
+    """A CSV written by ``python -m benchmarks.scale <kind>`` (or by ``writer``, a command); a
+    missing, empty or foreign file exits with one message (no traceback)."""
     try:
         frame = pd.read_csv(path)
     except FileNotFoundError:
-        raise SystemExit(f"{path}: no such file (write it with `python -m benchmarks.scale "
-                         f"{kind} --out ...`)") from None  # fmt: skip
+        how = writer or f"python -m benchmarks.scale {kind} --out ..."
+        raise SystemExit(f"{path}: no such file (write it with `{how}`)") from None
     except (OSError, ValueError) as exc:  # pandas' EmptyDataError and ParserError are ValueErrors
         raise SystemExit(f"{path}: not a readable CSV ({exc})") from None
     missing = [c for c in columns if c not in frame.columns]

@@ -336,3 +336,27 @@ def test_rerun_comparison_of_a_set_with_its_references(tmp_path: Path) -> None:
     out = rerun_comparison("large", tmp_path, tmp_path / "cmp.csv", exact)
     assert int(out["agree"].sum()) == 29
     assert (tmp_path / "cmp.csv").exists()
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (None, "no such file"),
+        ("", "not a readable CSV"),
+        ("a,b\n1,2\n", "missing column(s) instance"),
+    ],
+)
+def test_labelling_bench_reports_a_bad_file_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str | None, message: str
+) -> None:
+    from benchmarks.labelling import main
+
+    if content is not None:
+        (tmp_path / "large.csv").write_text(content)
+    with pytest.raises(SystemExit) as err:
+        main(["rerun", "--rerun-dir", str(tmp_path), "--out", str(tmp_path / "cmp.csv")])
+    assert message in str(err.value) and "Traceback" not in str(err.value)
+    assert not (tmp_path / "cmp.csv").exists()
+    with pytest.raises(SystemExit) as err:
+        main(["crosscheck", "--exact-dir", str(tmp_path / "none"), "--out", str(tmp_path / "x")])
+    assert "no n*.csv reference files" in str(err.value)
