@@ -93,6 +93,7 @@ def references(set_name: str, exact_dir: Path, time_limit: float, threads: int) 
     from grassland.app.records import RunRecord
     from grassland.app.store import params_key
 
+    exact_dir.mkdir(parents=True, exist_ok=True)  # before the first proof, not after it
     rows, records = [], []
     params = {"method": "labelling", "threads": threads, "incumbent": "coop-dp",
               "time_limit": time_limit}  # fmt: skip
