@@ -19,7 +19,9 @@ energy of the suffix (its seeding and photography, Eqs. 5-6, and the flight of t
 What keeps the label count small:
 
 * **Dominance** in a bucket: ``U >=``, ``L <=``, ``E <=`` (any completion of the dominated label
-  completes the other with no more energy and no fewer units).
+  completes the other with no more energy and no fewer units); and, when the seed capacity cannot
+  bind, **load dominance**: a heavier label with ``U >=`` dominates if its energy margin covers
+  the extra flight any completion could cost it (``kern.load_dominates``).
 * **Unit cap**: a suffix keeps at most ``T - |remaining areas|`` units. A plan with more than
   ``T`` units can be cut down to exactly ``T`` (lower ``sigma`` lowers both the work and every
   load), and in a plan with exactly ``T`` units every suffix obeys the cap.
