@@ -193,7 +193,7 @@ def reference_crosscheck(exact_dir: Path, out_path: Path) -> pd.DataFrame:
     rows = []
     paths = sorted(exact_dir.glob("n*.csv"))
     if not paths:
-        raise SystemExit(f"{exact_dir}: no n*.csv reference files (write them with `make exact`)")
+        raise InputError(f"{exact_dir}: no n*.csv reference files (write them with `make exact`)")
     for path in paths:
         ref = read_csv_of(path, ("instance", "exact_status", "upper_bound"), "crosscheck",
                           writer="make exact N=...")  # fmt: skip

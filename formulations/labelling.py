@@ -63,7 +63,7 @@ from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
 from grassland.core.result import ExactStats, Result
-from grassland.core.tours import nearest_neighbour_tour
+from grassland.core.tours import held_karp_table, nearest_neighbour_tour
 
 from . import labelling_kernels as kern
 
@@ -162,10 +162,12 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
         top = min(top, inst.energy_limit / inst.seeding.eta)
     breakpoints = _table_rows(n)
     tab_loads = top * (np.arange(breakpoints) / (breakpoints - 1)) ** 2
-    tab, hk = kern.load_path_tables(
-        dist, q, n, float(inst.mass), tab_loads, threads, hk_dtype=kern.table_dtype(n)
-    )
-    assert hk is not None
+    # one pool for all the tables, the Held-Karp job first: on two threads one thread builds it
+    # (51 s at N = 25) while the other builds rows (about 13 s each), then both finish the rows
+    with ThreadPoolExecutor(max(threads, 1)) as pool:
+        hk_job = pool.submit(held_karp_table, dist, n, kern.table_dtype(n))
+        tab = kern.load_path_tables(dist, q, n, float(inst.mass), tab_loads, pool=pool)
+        hk = hk_job.result()
     return _Data(
         n=n,
         q=np.ascontiguousarray(inst.q, dtype=float),

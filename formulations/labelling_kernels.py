@@ -15,10 +15,12 @@ Held-Karp table ``hk`` is the compact one of :func:`grassland.core.tours.held_ka
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 
-from grassland.core.tours import held_karp_table, hk_index, popcount, prefix_popcount
+from grassland.core.tours import hk_index, popcount, prefix_popcount
 
 
 @numba.njit(cache=True)
@@ -142,36 +144,32 @@ def load_path_scratch_bytes(n: int) -> int:
 
 def load_path_tables(
     dist: np.ndarray, q: np.ndarray, n: int, mass: float, loads: np.ndarray, threads: int = 1,
-    hk_dtype: type | None = None,
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """:func:`load_path_table` for every load of ``loads`` (rows), on ``threads`` threads.
-
-    With ``hk_dtype``, the compact Held-Karp table (:func:`grassland.core.tours.held_karp_table`)
-    is built as one more job of the same pool, first, so that on two threads one builds it while
-    the other builds rows (51 s for it and about 13 s a row at N = 25, each single-threaded).
-    Returns the rows and the Held-Karp table (``None`` without ``hk_dtype``).
-    """
+    pool: Any = None,
+) -> np.ndarray:
+    """:func:`load_path_table` for every load of ``loads`` (rows), on ``threads`` threads, or as
+    jobs of ``pool`` (a ``concurrent.futures`` executor whose other jobs share its threads)."""
     from concurrent.futures import ThreadPoolExecutor
 
+    if pool is None and threads > 1:
+        with ThreadPoolExecutor(threads) as own:
+            return load_path_tables(dist, q, n, mass, loads, pool=own)
     dtype = table_dtype(n)
     shrink = 1.0 if dtype == np.float64 else 1.0 - 2.0**-23
     tab: np.ndarray = np.zeros((loads.shape[0], 1 << n), dtype=dtype)
-    rank = layer_ranks(n) if loads.shape[0] else np.zeros(0, dtype=np.int32)
-    if threads <= 1:
-        hk = None if hk_dtype is None else held_karp_table(dist, n, hk_dtype)
+    if loads.shape[0] == 0:
+        return tab
+    rank = layer_ranks(n)
+    if pool is None:
         for b in range(loads.shape[0]):
             load_path_table(dist, q, n, mass, float(loads[b]), rank, tab[b], shrink)
-        return tab, hk
-    with ThreadPoolExecutor(threads) as pool:
-        hk_job = None if hk_dtype is None else pool.submit(held_karp_table, dist, n, hk_dtype)
-        futures = [
-            pool.submit(load_path_table, dist, q, n, mass, float(loads[b]), rank, tab[b], shrink)
-            for b in range(loads.shape[0])
-        ]
-        for f in futures:
-            f.result()
-        hk = None if hk_job is None else hk_job.result()
-    return tab, hk
+        return tab
+    futures = [
+        pool.submit(load_path_table, dist, q, n, mass, float(loads[b]), rank, tab[b], shrink)
+        for b in range(loads.shape[0])
+    ]
+    for f in futures:
+        f.result()
+    return tab
 
 
 @numba.njit(cache=True)

@@ -347,7 +347,7 @@ def test_rerun_comparison_of_a_set_with_its_references(tmp_path: Path) -> None:
     ],
 )
 def test_labelling_bench_reports_a_bad_file_in_one_line(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str | None, message: str
+    tmp_path: Path, content: str | None, message: str
 ) -> None:
     from benchmarks.labelling import main
 

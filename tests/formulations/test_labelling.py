@@ -274,7 +274,7 @@ def test_held_karp_matches_enumeration(dtype: type) -> None:
 def test_load_path_table_is_a_lower_bound_on_every_path() -> None:
     inst = generate(900, 5, 4)
     loads = np.array([0.0, 10.0, 40.0])
-    tab, _hk = kern.load_path_tables(np.ascontiguousarray(inst.dist), inst.q.copy(), inst.n,
+    tab = kern.load_path_tables(np.ascontiguousarray(inst.dist), inst.q.copy(), inst.n,
                                 inst.mass, loads)
     rest = [0, 2, 3]
     mask = sum(1 << i for i in rest)
