@@ -1,24 +1,41 @@
-# Thin wrappers over the `grassland` CLI. The virtual environment is built on first use.
+# Thin wrappers over the `grassland` CLI. The virtual environment is built on first use, from the
+# lock (uv.lock): a fresh clone installs exactly the versions CI last passed with.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# uv itself is pinned (and hash-checked) in tools/uv-requirements.txt and lives in its own folder,
+# so a sync of the project's venv never removes it
+TOOLS  := .tools
+UV     := $(TOOLS)/bin/uv
+UV_ENV := UV_PROJECT_ENVIRONMENT=$(abspath $(VENV))
 
 N          ?= 8
 SET        ?= small
 RUNS       ?= 3
 ALGORITHMS ?=
 TIME_LIMIT ?= 600
+# pytest workers of the quick tests: one per core
+JOBS       ?= auto
+LATEST     ?= /tmp/grassland-latest-venv
 
-.PHONY: venv test test-slow lint unit exact compare bench gap-check clean
+.PHONY: venv lock test test-slow test-latest lint unit exact compare bench gap-check clean
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e ".[dev]"
+$(UV): tools/uv-requirements.txt
+	$(PYTHON) -m venv $(TOOLS)
+	$(TOOLS)/bin/pip install --quiet --require-hashes -r tools/uv-requirements.txt
+	touch $(UV)
+
+# --locked: fails (instead of silently re-resolving) when pyproject.toml and uv.lock disagree
+$(STAMP): pyproject.toml uv.lock $(UV)
+	$(UV_ENV) $(UV) sync --quiet --locked --extra dev --python $(PYTHON)
 	touch $(STAMP)
+
+# refresh the lock from the newest releases pyproject.toml admits; commit it on its own, with the reason
+lock: $(UV)
+	$(UV) lock --upgrade
 
 lint: $(STAMP)
 	$(BIN)/ruff check grassland formulations heuristics baselines benchmarks tools tests examples
@@ -26,13 +43,21 @@ lint: $(STAMP)
 	$(BIN)/python tools/lint_imports.py
 
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" -n $(JOBS)
 
 # the gap gate and the long cross-checks (tests/slow and tests marked slow); CI runs them too
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow
+	$(BIN)/python -m pytest -q -m slow -n $(JOBS)
 
 test: lint unit
+
+# the same lint and tests in a throwaway venv of the newest releases (not the lock): an upstream
+# break shows up here as a lock to refresh, not as a red CI. Not part of .ci/run.
+test-latest: $(UV)
+	rm -rf $(LATEST)
+	$(UV) venv --quiet --python $(PYTHON) $(LATEST)
+	$(UV) pip install --quiet --python $(LATEST)/bin/python --upgrade -e ".[dev]"
+	$(MAKE) lint unit BIN=$(LATEST)/bin STAMP=$(LATEST)/bin/python
 
 exact: $(STAMP)
 	$(BIN)/grassland exact-set --set small --n $(N) --time-limit $(TIME_LIMIT) --out-dir results/exact
@@ -47,4 +72,4 @@ gap-check: $(STAMP)
 	$(BIN)/python -m pytest -q tests/slow/test_gap_gate.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(TOOLS) .pytest_cache .mypy_cache .ruff_cache
