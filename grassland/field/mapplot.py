@@ -69,8 +69,11 @@ def plot_trip(ax: Axes, model: FieldModel, plan: TripPlan, colour: object, label
     r = model.profile.circle_radius_m
     for stop in plan.stops:
         plot_circles(ax, stop.circles, r, colour, 0.75)
-    pts = [np.zeros(2)] + [np.array(model.site.areas[s.area].centre) for s in plan.stops]
-    pts.append(np.zeros(2))
+    # plain (x, y) tuples: matplotlib's stubs type annotate's points as tuple[float, float]
+    origin = (0.0, 0.0)
+    pts: list[tuple[float, float]] = [origin]
+    pts += [model.site.areas[s.area].centre for s in plan.stops]
+    pts.append(origin)
     for a, b in zip(pts[:-1], pts[1:], strict=True):
         ax.annotate("", xy=b, xytext=a,
                     arrowprops={"arrowstyle": "-|>", "color": colour, "lw": 1.3,
