@@ -9,10 +9,18 @@ finished run. Only one process (the campaign's driver) writes; workers return re
 The columns are the fields of :class:`grassland.app.records.RunRecord`, plus ``id`` and
 ``checksum``: the sha256 of the row's canonical values, written with the row. A store is checked
 before anything is written to it, through a read-only connection: SQLite's ``quick_check``, the
-schema, the row count kept in ``meta`` (a deleted row is noticed) and every row's checksum (an
-altered row is noticed). A store that fails is reported in one line (:class:`InputError`) and
-left exactly as it is; so is a path that is a folder or not a SQLite file. A store of schema 1
-(before the checksums) is upgraded in one transaction the first time it is opened for writing.
+schema (the tables as grassland creates them and nothing else in ``sqlite_master``: a trigger,
+view, index or table of someone else's is refused), the row count kept in ``meta`` (a deleted
+row is noticed) and every row's checksum (an altered row is noticed). A store that fails is
+reported in one line (:class:`InputError`) and left exactly as it is; so is a path that is a
+folder or not a SQLite file. A store of schema 1 (before the checksums) is upgraded in one
+transaction the first time it is opened for writing.
+
+Every write is one transaction whose row count is checked before it commits (rows before, plus
+inserted or less deleted, must be the rows after; else it is rolled back with one line), so a
+lost row is never silent. A write that SQLite refuses (disk full, an I/O error, a read-only or
+locked file) is one line naming the store and the cause (:class:`StoreWriteError`); the
+transaction is rolled back and every row committed before is kept.
 """
 
 from __future__ import annotations
@@ -22,11 +30,13 @@ import json
 import os
 import sqlite3
 import sys
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
+if TYPE_CHECKING:
+    import pandas as pd
 
 from grassland.app.records import KEY, RunRecord, row_checksum
 from grassland.core.errors import InputError
@@ -43,6 +53,28 @@ _V1_TYPED = {"status": "exact_status", "upper_bound": "upper_bound", "gap": "gap
              "evaluations": "evaluations"}  # fmt: skip
 COLUMNS = RunRecord.sql_columns()
 HEADER = RunRecord.header()
+#: Called with every writing connection right after it is opened; ``None`` in use. Tests set it
+#: (e.g. ``PRAGMA max_page_count``, to make SQLite report a full disk without filling one).
+CONNECT_HOOK: Callable[[sqlite3.Connection], None] | None = None
+#: SQLite's own statistics tables (``ANALYZE``): they steer query plans and change no row.
+_SQLITE_STATS = frozenset({"sqlite_stat1", "sqlite_stat2", "sqlite_stat3", "sqlite_stat4"})
+
+
+class StoreWriteError(InputError):
+    """A write to the run store failed (disk full, I/O error, a lost row): one line."""
+
+
+def runs_sql(evaluations: str = "REAL") -> str:
+    """The ``CREATE TABLE runs`` statement grassland writes (``evaluations`` was declared
+    ``INTEGER`` by stores of schema 2 written before it counted partial evaluations)."""
+    cols = ",\n  ".join(
+        f"{name} {evaluations if name == 'evaluations' else decl}" for name, decl in COLUMNS
+    )
+    return (f"CREATE TABLE runs (\n  id INTEGER PRIMARY KEY,\n  {cols},\n"
+            f"  checksum TEXT NOT NULL,\n  UNIQUE ({', '.join(KEY)})\n)")  # fmt: skip
+
+
+META_SQL = "CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT)"
 
 
 def params_key(params: Mapping[str, Any]) -> str:
@@ -86,22 +118,21 @@ class Store:
                     raise InputError(f"run store {p}: its folder {p.parent} is not writable")
         try:
             self._con = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
+            if CONNECT_HOOK is not None:
+                CONNECT_HOOK(self._con)
             self._con.execute("PRAGMA journal_mode=WAL")
             self._con.execute("PRAGMA synchronous=FULL")
-            if version == 1:
-                self._upgrade_v1()
-            else:
-                self._create()
         except sqlite3.Error as exc:
             raise InputError(f"run store {self.path}: cannot open it ({_short(exc)})") from None
+        if version == 1:
+            self._upgrade_v1()
+        else:
+            with self._transaction():
+                self._create()
 
     def _create(self) -> None:
-        cols = ",\n  ".join(f"{name} {decl}" for name, decl in COLUMNS)
-        self._con.execute(
-            f"CREATE TABLE IF NOT EXISTS runs (\n  id INTEGER PRIMARY KEY,\n  {cols},\n"
-            f"  checksum TEXT NOT NULL,\n  UNIQUE ({', '.join(KEY)})\n)"
-        )
-        self._con.execute("CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT)")
+        self._con.execute(runs_sql().replace("CREATE TABLE", "CREATE TABLE IF NOT EXISTS", 1))
+        self._con.execute(META_SQL.replace("CREATE TABLE", "CREATE TABLE IF NOT EXISTS", 1))
         self._con.execute(
             "INSERT OR IGNORE INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
         )
@@ -110,8 +141,7 @@ class Store:
     def _upgrade_v1(self) -> None:
         """Schema 1 to 2 in one transaction: typed columns out of ``stats``, checksums, count."""
         con = self._con
-        con.execute("BEGIN IMMEDIATE")
-        try:
+        with self._transaction():
             cur = con.execute(f"SELECT id, {', '.join(_V1_COLUMNS)} FROM runs ORDER BY id")
             old = [dict(zip(("id", *_V1_COLUMNS), r, strict=True)) for r in cur.fetchall()]
             con.execute("ALTER TABLE runs RENAME TO runs_v1")
@@ -125,13 +155,10 @@ class Store:
                     row["stats"] = stats
                 self._insert(RunRecord.from_row(row), row_id=int(row["id"]))
             con.execute("DROP TABLE runs_v1")
+            self._check_count(len(old), "upgraded from schema 1")
             con.execute("UPDATE meta SET value = ? WHERE key = 'rows'", (str(len(old)),))
             con.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'",
                         (str(SCHEMA_VERSION),))  # fmt: skip
-            con.execute("COMMIT")
-        except BaseException:
-            con.execute("ROLLBACK")
-            raise
         print(f"run store {self.path}: upgraded from schema 1 to {SCHEMA_VERSION} "
               f"({len(old)} rows checksummed)", file=sys.stderr)  # fmt: skip
 
@@ -150,6 +177,37 @@ class Store:
         return str(self._con.execute("PRAGMA journal_mode").fetchone()[0])
 
     # --- writing --------------------------------------------------------------------------
+    @contextmanager
+    def _transaction(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction. SQLite's refusal (disk full, I/O error, ...) becomes one
+        line; the transaction is rolled back (SQLite may have done so itself already: a
+        second ROLLBACK then hid the cause behind 'no transaction is active')."""
+        con = self._con
+        try:
+            con.execute("BEGIN IMMEDIATE")
+            yield con
+            con.execute("COMMIT")
+        except BaseException as exc:
+            if con.in_transaction:
+                try:
+                    con.execute("ROLLBACK")
+                except sqlite3.Error:  # pragma: no cover - the first error is the one to tell
+                    pass
+            if isinstance(exc, sqlite3.Error):
+                raise StoreWriteError(write_error(self.path, exc)) from None
+            raise
+
+    def _check_count(self, expected: int, what: str) -> None:
+        """Inside a write transaction: the table holds ``expected`` rows, or the transaction
+        is abandoned (rolled back by :meth:`_transaction`) with one line."""
+        after = self.count()
+        if after != expected:
+            raise StoreWriteError(
+                f"run store {self.path}: holds {after} rows after {what}, expected {expected} "
+                "(a trigger or another program changed rows?); the write was rolled back, "
+                "every run committed before is kept"
+            )
+
     def _insert(self, record: RunRecord, row_id: int | None = None) -> bool:
         row = record.to_row()
         names = ["id", *HEADER, "checksum"]
@@ -168,23 +226,28 @@ class Store:
         missing = [k for k, v in zip(KEY, record.key, strict=True) if v is None]
         if missing:
             raise ValueError(f"run record lacks its key field(s) {missing}")
-        con = self._con
-        con.execute("BEGIN IMMEDIATE")
-        try:
+        with self._transaction() as con:
+            before = self.count()
             added = self._insert(record)
+            if not added and not self._has(record.key):
+                raise StoreWriteError(
+                    f"run store {self.path}: the run ({record.instance}, {record.algorithm}, "
+                    f"seed {record.seed}) was not stored and its key is not there either (a "
+                    "constraint added outside grassland?); nothing was written"
+                )
+            self._check_count(before + added, f"storing {int(added)} run(s) on {before}")
             if added:
                 con.execute("UPDATE meta SET value = CAST(value AS INTEGER) + 1 WHERE key = 'rows'")
-            con.execute("COMMIT")
-        except BaseException:
-            con.execute("ROLLBACK")
-            raise
         return added
+
+    def _has(self, key: tuple[str, str, int, str]) -> bool:
+        where = " AND ".join(f"{k} = ?" for k in KEY)
+        return self._con.execute(f"SELECT 1 FROM runs WHERE {where}", key).fetchone() is not None
 
     def delete_errors(self, keys: Iterable[tuple[str, str, int, str]] | None = None) -> int:
         """Delete stored error rows (all, or those with the given keys) so they run again."""
-        con = self._con
-        con.execute("BEGIN IMMEDIATE")
-        try:
+        with self._transaction() as con:
+            before = self.count()
             if keys is None:
                 n = con.execute("DELETE FROM runs WHERE status = 'error'").rowcount
             else:
@@ -195,12 +258,9 @@ class Store:
                         "AND algorithm = ? AND seed = ? AND params_key = ?",
                         key,
                     ).rowcount
+            self._check_count(before - n, f"deleting {n} error row(s) of {before}")
             con.execute("UPDATE meta SET value = CAST(value AS INTEGER) - ? WHERE key = 'rows'",
                         (n,))  # fmt: skip
-            con.execute("COMMIT")
-        except BaseException:
-            con.execute("ROLLBACK")
-            raise
         return n
 
     # --- reading --------------------------------------------------------------------------
@@ -221,6 +281,7 @@ class Store:
 
     def frame(self) -> pd.DataFrame:
         """All runs as a DataFrame (one column per record field; JSON columns decoded)."""
+        import pandas as pd  # deferred: the CLI starts without pandas
         recs = self.records()
         data = {name: [getattr(r, name) for r in recs] for name in HEADER}
         df = pd.DataFrame(data, columns=list(HEADER))
@@ -293,6 +354,25 @@ def check(path: Path) -> int:
         raise
 
 
+#: What a SQLite result code means for the user.
+_CAUSES = {
+    sqlite3.SQLITE_FULL: "disk full", sqlite3.SQLITE_IOERR: "input/output error",
+    sqlite3.SQLITE_READONLY: "read-only", sqlite3.SQLITE_BUSY: "locked by another process",
+    sqlite3.SQLITE_LOCKED: "locked", sqlite3.SQLITE_CANTOPEN: "cannot open a file beside it",
+    sqlite3.SQLITE_CORRUPT: "damaged", sqlite3.SQLITE_NOTADB: "not a SQLite file",
+    sqlite3.SQLITE_PERM: "permission denied", sqlite3.SQLITE_CONSTRAINT: "a constraint failed",
+}  # fmt: skip
+
+
+def write_error(path: str | Path, exc: sqlite3.Error) -> str:
+    """One line for a write SQLite refused: ``run store X: disk full (database or disk is
+    full); ...``."""
+    code = getattr(exc, "sqlite_errorcode", None)
+    cause = _CAUSES.get(code & 0xFF if isinstance(code, int) else -1, "cannot write to it")
+    return (f"run store {path}: {cause} ({_short(exc)}); the write was rolled back, every run "
+            "committed before is kept")  # fmt: skip
+
+
 def _short(what: object, width: int = 120) -> str:
     """One line of at most ``width`` characters (SQLite quotes whole values in some errors)."""
     text = " ".join(str(what).split())
@@ -305,6 +385,36 @@ def _remove_new(sidecars: list[Path], existed: set[Path]) -> None:
             s.unlink()
 
 
+def _normal(sql: str | None) -> str:
+    return " ".join((sql or "").replace("(", " ( ").replace(")", " ) ").replace(",", " , ").split())
+
+
+def _check_objects(con: sqlite3.Connection, path: Path, version: int) -> None:
+    """Nothing in ``sqlite_master`` but what grassland creates: the tables ``runs`` and
+    ``meta`` (for schema 2 exactly as :func:`runs_sql` and :data:`META_SQL` write them) and
+    the indexes SQLite makes for their UNIQUE and PRIMARY KEY constraints. A trigger (it could
+    delete committed rows on every insert), a view, an index or a table of someone else's is
+    refused in one line naming it."""
+    tables = {"runs": {_normal(runs_sql()), _normal(runs_sql("INTEGER"))},
+              "meta": {_normal(META_SQL)}}  # fmt: skip
+    rows = con.execute("SELECT type, name, tbl_name, sql FROM sqlite_master ORDER BY rowid")
+    for kind, name, table, sql in rows.fetchall():
+        kind, name, table = str(kind), str(name), str(table)
+        if kind == "table" and name in tables:
+            if version == 1 or _normal(sql) in tables[name]:
+                continue
+            raise InputError(f"run store {path}: its {name} table is not declared as grassland "
+                             f"declares it ({_short(sql, 80)}); the file is left as it is")
+        if kind == "index" and sql is None and table in tables and \
+                name.startswith(f"sqlite_autoindex_{table}_"):  # fmt: skip
+            continue  # made by SQLite for a UNIQUE / PRIMARY KEY of the table
+        if kind == "table" and name in _SQLITE_STATS:
+            continue
+        on = f" on {table}" if table != name else ""
+        raise InputError(f"run store {path}: holds a {kind} {name!r}{on} that grassland does not "
+                         f"create ({_short(sql, 80)}); the file is left as it is")  # fmt: skip
+
+
 def _check(con: sqlite3.Connection, path: Path) -> int:
     result = [str(r[0]) for r in con.execute("PRAGMA quick_check").fetchall()]
     if result != ["ok"]:
@@ -312,6 +422,7 @@ def _check(con: sqlite3.Connection, path: Path) -> int:
                          f"{_short('; '.join(result))}); the file is left as it is")  # fmt: skip
     tables = {str(r[0]) for r in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
     if not tables:
+        _check_objects(con, path, SCHEMA_VERSION)  # an empty database, or a lone view
         return 0
     if not {"runs", "meta"} <= tables:
         raise InputError(f"run store {path}: not a grassland run store (tables: "
@@ -330,6 +441,7 @@ def _check(con: sqlite3.Connection, path: Path) -> int:
     if cols != expected[version]:
         raise InputError(f"run store {path}: its runs table does not have the columns of "
                          f"schema {version}; the file is left as it is")  # fmt: skip
+    _check_objects(con, path, version)
     if version == SCHEMA_VERSION:
         for _ in _verified_rows(con, str(path), decode=False):
             pass

@@ -1,0 +1,188 @@
+"""Trust boundaries of the run store, ``score``, ``.solu`` records, ``export`` and LaTeX.
+
+A store is checked for its schema on open (a trigger, view, index or table of someone else's is
+refused), every write checks the row count and says why SQLite refused it (disk full: one line);
+``score`` refuses duplicate runs and references that contradict a plan; ``export`` writes every
+column of every row as the store holds it; LaTeX tables escape every special character.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grassland.app import store as store_mod
+from grassland.app.cli import main
+from grassland.app.records import RunRecord
+from grassland.app.store import Store, StoreWriteError, params_key, runs_sql
+from grassland.core.errors import InputError
+
+
+def _rec(seed: int = 0, **kw) -> RunRecord:
+    fields = {
+        "instance": "i1", "algorithm": "greedy", "seed": seed, "params_key": params_key({}),
+        "run": seed, "campaign_seed": 1, "params": {"time_limit": None}, "status": "ok",
+        "restored": 12, "energy": 1.5e6, "feasible": True, "runtime_s": 0.1, "evaluations": 5,
+        "tour": [3, 1, 2], "sigma": [4, 5, 3], "history": {"generations": [10, 12]},
+        "stats": {"moves": 5}, "versions": {"numpy": "x"},
+    }  # fmt: skip
+    fields.update(kw)
+    return RunRecord(**fields)
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _store(tmp_path: Path, n: int = 60, name: str = "runs.sqlite", **kw) -> Path:
+    path = tmp_path / name
+    with Store(path) as store:
+        for seed in range(n):
+            store.add(_rec(seed, **kw))
+    con = sqlite3.connect(path)
+    con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    con.close()
+    return path
+
+
+def _execute(path: Path, *statements: str) -> None:
+    con = sqlite3.connect(path)
+    for s in statements:
+        con.execute(s)
+    con.commit()
+    con.close()
+
+
+def _refused(path: Path, match: str) -> str:
+    before = _digest(path)
+    siblings = sorted(p.name for p in path.parent.iterdir())
+    with pytest.raises(InputError, match=match) as info:
+        Store(path)
+    assert _digest(path) == before
+    assert sorted(p.name for p in path.parent.iterdir()) == siblings
+    message = str(info.value)
+    assert "\n" not in message and "left as it is" in message
+    return message
+
+
+# --- 1. the store's schema, its row count, a full disk -----------------------------------------
+
+TRIGGER = "CREATE TRIGGER t AFTER INSERT ON runs BEGIN DELETE FROM runs WHERE id<50; END;"
+
+
+def test_a_trigger_is_refused_on_open_and_compare_exits_2(tmp_path, capsys):
+    path = _store(tmp_path)
+    _execute(path, TRIGGER)
+    msg = _refused(path, "trigger 't' on runs that grassland does not create")
+    assert "DELETE FROM runs" in msg
+    before = _digest(path)
+    code = main(["compare", "--set", "small", "--n", "5", "--runs", "1", "--algorithms",
+                 "greedy", "--jobs", "1", "--no-progress", "--db", str(path),
+                 "--out-dir", str(tmp_path / "out")])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and _digest(path) == before
+    assert err[-1].startswith("grassland: error: run store") and "trigger 't'" in err[-1]
+    con = sqlite3.connect(path)
+    assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 60  # all 60 kept
+    con.close()
+
+
+@pytest.mark.parametrize(("statement", "named"), [
+    ("CREATE VIEW v AS SELECT * FROM runs", "view 'v'"),
+    ("CREATE INDEX ix ON runs (restored)", "index 'ix' on runs"),
+    ("CREATE TABLE notes (text TEXT)", "table 'notes'"),
+    ("CREATE TRIGGER m BEFORE UPDATE ON meta BEGIN SELECT 1; END", "trigger 'm' on meta"),
+])  # fmt: skip
+def test_anything_else_in_sqlite_master_is_refused_by_name(tmp_path, statement, named):
+    path = _store(tmp_path, n=3)
+    _execute(path, statement)
+    _refused(path, named)
+
+
+def test_a_runs_table_declared_otherwise_is_refused(tmp_path):
+    """Same columns, no UNIQUE key (duplicates would pass): the declaration is compared."""
+    path = _store(tmp_path, n=3)
+    sql = runs_sql().replace(",\n  UNIQUE (instance, algorithm, seed, params_key)", "")
+    _execute(path, "ALTER TABLE runs RENAME TO old", sql, "INSERT INTO runs SELECT * FROM old",
+             "DROP TABLE old")  # fmt: skip
+    _refused(path, "runs table is not declared as grassland declares it")
+
+
+def test_the_older_integer_evaluations_declaration_still_opens(tmp_path):
+    path = _store(tmp_path, n=3, evaluations=None)  # (INTEGER affinity would store 5.0 as 5)
+    _execute(path, "ALTER TABLE runs RENAME TO old", runs_sql("INTEGER"),
+             "INSERT INTO runs SELECT * FROM old", "DROP TABLE old")  # fmt: skip
+    with Store(path) as store:
+        assert store.count() == 3
+        assert store.add(_rec(3))
+
+
+def test_a_trigger_added_while_open_loses_no_row(tmp_path):
+    path = _store(tmp_path)
+    store = Store(path)
+    _execute(path, TRIGGER)  # behind the open store's back
+    with pytest.raises(StoreWriteError, match="holds 12 rows after storing 1 run.s. on 60, "
+                                              "expected 61") as info:  # fmt: skip
+        store.add(_rec(100))
+    assert "\n" not in str(info.value) and "rolled back" in str(info.value)
+    assert store.count() == 60  # the trigger's deletions rolled back with the insert
+    store.close()
+
+
+def test_an_insert_silently_ignored_is_an_error(tmp_path):
+    path = _store(tmp_path, n=3)
+    store = Store(path)
+    _execute(path, "CREATE TRIGGER g BEFORE INSERT ON runs BEGIN SELECT RAISE(IGNORE); END")
+    with pytest.raises(StoreWriteError, match="was not stored and its key is not there"):
+        store.add(_rec(7))
+    assert not store.add(_rec(1))  # a key already stored is still just "already stored"
+    store.close()
+
+
+def test_delete_errors_checks_the_count_too(tmp_path):
+    path = tmp_path / "runs.sqlite"
+    with Store(path) as store:
+        store.add(_rec(0, status="error", error="boom"))
+        store.add(_rec(1))
+        _execute(path, "CREATE TRIGGER d AFTER DELETE ON runs BEGIN DELETE FROM runs; END")
+        with pytest.raises(StoreWriteError, match="after deleting 1 error row"):
+            store.delete_errors()
+        assert store.count() == 2
+
+
+def test_disk_full_is_one_line_and_keeps_the_committed_runs(tmp_path):
+    path = tmp_path / "runs.sqlite"
+    store = Store(path)
+    store._con.execute("PRAGMA max_page_count = 8")  # SQLITE_FULL without filling a disk
+    stored = 0
+    with pytest.raises(StoreWriteError) as info:
+        for seed in range(1000):
+            store.add(_rec(seed, error="x" * 400))
+            stored += 1
+    msg = str(info.value)
+    assert msg.startswith(f"run store {path}: disk full (database or disk is full)")
+    assert "no transaction is active" not in msg and "\n" not in msg
+    assert 0 < stored < 1000 and store.count() == stored
+    store.close()
+    with Store(path) as again:  # checked on open: nothing half-written
+        assert again.count() == stored
+
+
+def test_disk_full_under_compare_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(store_mod, "CONNECT_HOOK",
+                        lambda con: con.execute("PRAGMA max_page_count = 6"))  # fmt: skip
+    db = tmp_path / "runs.sqlite"
+    code = main(["compare", "--set", "small", "--n", "5", "--runs", "2", "--algorithms",
+                 "greedy", "--jobs", "1", "--no-progress", "--db", str(db),
+                 "--out-dir", str(tmp_path / "out")])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err[-1].startswith(f"grassland: error: run store {db}: disk full (database or disk")
+    assert not any("Traceback" in line or "internal error" in line for line in err)
+    monkeypatch.setattr(store_mod, "CONNECT_HOOK", None)
+    with Store(db) as store:
+        assert 0 < store.count() < 60
