@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import shapely
+import shapely.affinity
 from pyproj import Transformer
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
@@ -89,12 +90,16 @@ class Site:
     areas: tuple[FieldArea, ...]  # every area, in file order
     skipped: tuple[tuple[int, str], ...]  # (id, reason) of areas too small for one circle
 
-    def to_lonlat(self, xy: np.ndarray) -> np.ndarray:
-        """Local metres ``(m, 2)`` to lon/lat degrees ``(m, 2)``."""
+    def to_lonlat(self, xy: np.ndarray, continuous: bool = False) -> np.ndarray:
+        """Local metres ``(m, 2)`` to lon/lat degrees ``(m, 2)``, longitudes in [-180, 180]; with
+        ``continuous``, within 180 degrees of the base's instead (no jump at the antimeridian:
+        for geometries, then cut with :func:`split_antimeridian`)."""
         xy = np.atleast_2d(np.asarray(xy, dtype=float))
         back = Transformer.from_crs(self.crs, "EPSG:4326", always_xy=True)
         lon, lat = back.transform(xy[:, 0] + self.origin[0], xy[:, 1] + self.origin[1])
-        return np.column_stack((lon, lat))
+        lon = np.asarray(lon, dtype=float)
+        lon = wrap_lon(lon, self.base_lonlat[0]) if continuous else wrap_lon(lon)
+        return np.column_stack((lon, np.asarray(lat, dtype=float)))
 
 
 # --- parsing ----------------------------------------------------------------------------------
@@ -222,6 +227,11 @@ def parse_areas(data: Any, source: str = "<geojson>") -> list[RawArea]:
                 raise InputError(
                     f"{where}: a Point area needs a radius_m property > 0 (metres), got {radius!r}"
                 )
+            if radius > MAX_POINT_RADIUS_M:
+                raise InputError(
+                    f"{where}: radius_m must be at most {MAX_POINT_RADIUS_M:g} m (the site's "
+                    f"radius), got {radius:g}"
+                )
             radius = float(radius)
         try:
             g = shape(geom)
@@ -269,15 +279,116 @@ def parse_base(text: str) -> tuple[float, float]:
 
 # --- projection -------------------------------------------------------------------------------
 
+#: UTM is used between these latitudes (its definition: 80 S to 84 N); beyond them, and for a site
+#: across the antimeridian or wider than a zone, a transverse Mercator centred on the site.
+UTM_LATITUDES = (-80.0, 84.0)
+#: A site extending more than this beyond its zone's central meridian (degrees of longitude; a
+#: zone reaches 3) is projected with the local transverse Mercator instead.
+UTM_MAX_OFFSET_DEG = 3.5
+#: The largest area a unit circle's radius may describe (``radius_m`` of a Point area), metres:
+#: the site radius itself; larger values are typing mistakes.
+MAX_POINT_RADIUS_M = MAX_SITE_RADIUS_M
+
 
 def utm_crs(lon: float, lat: float) -> str:
     """The WGS 84 / UTM zone of ``(lon, lat)`` as ``"EPSG:326zz"`` (north) or ``327zz`` (south).
 
     Standard 6-degree zones; the Norway and Svalbard exceptions are not applied (the distortion of
-    a neighbouring zone over a few kilometres is far below a unit circle).
+    a neighbouring zone over a few kilometres is far below a unit circle). A ``lon`` outside
+    [-180, 180] is first wrapped into [-180, 180).
     """
+    if not -180.0 <= lon <= 180.0:
+        lon = float(wrap_lon(lon))
     zone = min(60, max(1, int(math.floor((lon + 180.0) / 6.0)) + 1))
     return f"EPSG:{(32600 if lat >= 0 else 32700) + zone}"
+
+
+def wrap_lon(lon: Any, ref: float = 0.0) -> Any:
+    """``lon`` (degrees, scalar or array) moved by whole turns into ``[ref - 180, ref + 180)``."""
+    return ref + np.mod(np.asarray(lon, dtype=float) - ref + 180.0, 360.0) - 180.0
+
+
+def circular_mean_lon(lons: Any) -> float:
+    """The mean longitude on the circle, ``atan2(mean sin, mean cos)``, in [-180, 180).
+
+    Unlike the plain mean, 179.99 E and 179.99 W average to 180, not to 0.
+    """
+    rad = np.radians(np.asarray(lons, dtype=float))
+    s, c = float(np.sin(rad).mean()), float(np.cos(rad).mean())
+    if math.hypot(s, c) < 1e-12:  # spread evenly around the globe: no mean; take the first
+        return float(wrap_lon(float(np.asarray(lons, dtype=float).ravel()[0])))
+    return float(wrap_lon(math.degrees(math.atan2(s, c))))
+
+
+def local_tm_crs(lon0: float, lat0: float) -> str:
+    """A transverse Mercator on WGS 84 centred on ``(lon0, lat0)``, scale 1 (a PROJ string)."""
+    return (
+        f"+proj=tmerc +lat_0={lat0:.7f} +lon_0={lon0:.7f} +k=1 +x_0=0 +y_0=0 "
+        "+datum=WGS84 +units=m +no_defs"
+    )
+
+
+def choose_crs(lons: Any, lats: Any) -> tuple[str, float]:
+    """The projection of a site with vertices at ``lons``, ``lats`` (degrees, base included).
+
+    Returns ``(crs, ref)``: every longitude is to be unwrapped into ``[ref - 180, ref + 180)``
+    before projecting (so a polygon across the antimeridian stays the small polygon it is). The
+    rule (docs/field.md): the circular mean longitude ``lon0`` and the mean latitude ``lat0``;
+    the UTM zone of ``lon0`` when the site lies between 80 S and 84 N, does not cross the
+    antimeridian and stays within 3.5 degrees of that zone's central meridian, else a transverse
+    Mercator centred on ``(lon0, lat0)``.
+    """
+    lon0 = circular_mean_lon(lons)
+    un = wrap_lon(lons, lon0)
+    lat = np.asarray(lats, dtype=float)
+    lat0 = float(lat.mean())
+    lo, hi = float(un.min()), float(un.max())
+    crosses = lo < -180.0 or hi >= 180.0
+    crs = utm_crs(lon0, lat0)
+    zone = int(crs[-2:])
+    centre = -183.0 + 6.0 * zone
+    offset = max(abs(lo - centre), abs(hi - centre))
+    in_utm = UTM_LATITUDES[0] <= float(lat.min()) and float(lat.max()) <= UTM_LATITUDES[1]
+    if crosses or not in_utm or offset > UTM_MAX_OFFSET_DEG:
+        crs = local_tm_crs(lon0, lat0)
+    return crs, lon0
+
+
+def unwrap_geometry(geom: BaseGeometry, ref: float) -> BaseGeometry:
+    """``geom`` with every longitude moved by whole turns into ``[ref - 180, ref + 180)``."""
+
+    def move(xy: np.ndarray) -> np.ndarray:
+        out = np.array(xy, dtype=float)
+        out[:, 0] = wrap_lon(out[:, 0], ref)
+        return out
+
+    return shapely.transform(geom, move)
+
+
+def split_antimeridian(geom: BaseGeometry) -> BaseGeometry:
+    """A lon/lat geometry whose longitudes may run past 180 (unwrapped) cut at the antimeridian
+    and each piece moved back into [-180, 180], as RFC 7946 (section 3.1.9) asks."""
+    minx, _, maxx, _ = geom.bounds
+    if -180.0 <= minx and maxx <= 180.0:
+        return geom
+    pieces = []
+    for west, east in ((-540.0, -180.0), (-180.0, 180.0), (180.0, 540.0)):
+        part = geom.intersection(shapely.box(west, -90.0, east, 90.0))
+        if part.is_empty:
+            continue
+        shift = -360.0 if west >= 180.0 else (360.0 if east <= -180.0 else 0.0)
+        pieces.append(shapely.affinity.translate(part, xoff=shift) if shift else part)
+    if len(pieces) == 1:
+        return pieces[0]
+    parts: list[BaseGeometry] = []
+    for g in pieces:
+        parts.extend(getattr(g, "geoms", [g]))
+    kinds = {g.geom_type for g in parts}
+    if kinds <= {"Polygon"}:
+        return shapely.MultiPolygon(parts)
+    if kinds <= {"LineString"}:
+        return shapely.MultiLineString(parts)
+    return shapely.GeometryCollection(parts)
 
 
 def project_site(
@@ -287,24 +398,37 @@ def project_site(
     name: str = "site",
 ) -> Site:
     """Project ``raw`` areas and the base, pack unit circles, and check distances and overlaps."""
-    bounds = np.array([a.geometry.bounds for a in raw])
-    lon0 = (float(bounds[:, 0].min()) + float(bounds[:, 2].max()) + 2 * base[0]) / 4.0
-    lat0 = (float(bounds[:, 1].min()) + float(bounds[:, 3].max()) + 2 * base[1]) / 4.0
-    crs = utm_crs(lon0, lat0)
+    verts = [np.asarray([base], dtype=float)] + [shapely.get_coordinates(a.geometry) for a in raw]
+    allv = np.concatenate(verts)
+    crs, ref = choose_crs(allv[:, 0], allv[:, 1])
     fwd = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
-    ox, oy = fwd.transform(base[0], base[1])
+    ox, oy = fwd.transform(float(wrap_lon(base[0], ref)), base[1])
 
     def to_local(xy: np.ndarray) -> np.ndarray:
-        e, n = fwd.transform(xy[:, 0], xy[:, 1])
+        e, n = fwd.transform(wrap_lon(xy[:, 0], ref), xy[:, 1])
         return np.column_stack((np.asarray(e) - ox, np.asarray(n) - oy))
+
+    from .packing import check_size
 
     areas: list[FieldArea] = []
     skipped: list[tuple[int, str]] = []
     polys: list[tuple[int, BaseGeometry]] = []
+    local_polys: list[BaseGeometry] = []
     for a in raw:
         local = shapely.transform(a.geometry, to_local)
+        if not np.isfinite(shapely.get_coordinates(local)).all():
+            raise InputError(f"area {a.id}: cannot be projected ({crs})")
         if a.radius_m is not None:
             local = local.buffer(a.radius_m, quad_segs=32)
+        else:
+            if local.geom_type == "MultiPolygon":  # parts cut at the antimeridian: one shape again
+                local = shapely.union_all(list(local.geoms))
+            if not local.is_valid:  # the lon/lat rings were valid; their projection must be too
+                raise InputError(
+                    f"area {a.id}: invalid polygon after projection ({explain_validity(local)}); "
+                    "a polygon across the antimeridian must be one ring with continuous "
+                    "longitudes or a MultiPolygon cut at 180"
+                )
         dist = float(shapely.distance(local, shapely.Point(0.0, 0.0)))
         if dist > MAX_SITE_RADIUS_M:
             raise InputError(
@@ -312,6 +436,11 @@ def project_site(
                 "(are longitude and latitude swapped? both are lon,lat)"
             )
         polys.append((a.id, local))
+        local_polys.append(local)
+    # refuse impossible sizes before any packing (one line; the cap is documented)
+    check_size([(a.id, p) for a, p in zip(raw, local_polys, strict=True)], circle_radius_m)
+    _check_overlaps(polys)
+    for a, local in zip(raw, local_polys, strict=True):
         circles = pack_circles(local, circle_radius_m)
         if circles.shape[0] == 0:
             skipped.append((a.id, f"smaller than one unit circle of radius {circle_radius_m:g} m"))
@@ -322,7 +451,6 @@ def project_site(
         areas.append(
             FieldArea(a.id, a.name, a.degradation, local, circles, (float(c[0]), float(c[1])))
         )
-    _check_overlaps(polys)
     if all(a.capacity == 0 for a in areas):
         raise InputError("no area can hold one unit circle: there is nothing to restore")
     return Site(name, (float(base[0]), float(base[1])), crs, (float(ox), float(oy)),
@@ -356,5 +484,3 @@ def read_site(path: str | Path, base: tuple[float, float], circle_radius_m: floa
         return project_site(raw, base, circle_radius_m, name=p.stem)
     except InputError as exc:
         raise InputError(f"{p}: {exc}") from None
-
-

@@ -34,6 +34,7 @@ import shapely
 
 from grassland import Evaluation, InputError, Instance, evaluate
 
+from .geo import split_antimeridian
 from .model import FieldModel
 from .trips import Trip
 
@@ -262,6 +263,16 @@ def _lonlat_list(model: FieldModel, xy: np.ndarray) -> list[list[float]]:
     return [[round(float(a), 8), round(float(b), 8)] for a, b in model.site.to_lonlat(xy)]
 
 
+def _line_geojson(model: FieldModel, xy: np.ndarray) -> dict[str, Any]:
+    """A path as a GeoJSON LineString, or a MultiLineString cut at the antimeridian."""
+    lonlat = model.site.to_lonlat(xy, continuous=True)
+    if lonlat.shape[0] < 2 or (np.abs(lonlat[:, 0]) <= 180.0).all():
+        return {"type": "LineString", "coordinates": _lonlat_list(model, xy)}
+    line = split_antimeridian(shapely.LineString(lonlat))
+    data: dict[str, Any] = json.loads(shapely.to_geojson(shapely.set_precision(line, 1e-8)))
+    return data
+
+
 def route_geojson(
     model: FieldModel, plans: Sequence[TripPlan], restored: Mapping[int, int]
 ) -> dict[str, Any]:
@@ -277,7 +288,9 @@ def route_geojson(
     )
     skipped = dict(model.skipped)
     for i, a in enumerate(model.site.areas):
-        geom = shapely.transform(a.polygon, lambda xy: model.site.to_lonlat(xy))
+        geom = split_antimeridian(
+            shapely.transform(a.polygon, lambda xy: model.site.to_lonlat(xy, continuous=True))
+        )
         feats.append(
             {
                 "type": "Feature",
@@ -311,7 +324,7 @@ def route_geojson(
                     "path_m": round(plan.path_m, 3),
                     "feasible": ev.feasible,
                 },
-                "geometry": {"type": "LineString", "coordinates": _lonlat_list(model, plan.path)},
+                "geometry": _line_geojson(model, plan.path),
             }
         )
         for order, stop in enumerate(plan.stops, start=1):

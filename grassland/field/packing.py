@@ -97,3 +97,44 @@ def seeding_centre(circles: np.ndarray) -> np.ndarray:
     """The packed centre nearest the mean of all centres: inside the area even if it is concave."""
     mean = circles.mean(axis=0)
     return np.asarray(circles[int(np.argmin(((circles - mean) ** 2).sum(axis=1)))], dtype=float)
+
+
+#: The most unit circles a site may hold (estimated before packing, see :func:`estimate_circles`):
+#: beyond it the packing and the plans' files outgrow a laptop (docs/field.md, "Limits").
+MAX_CIRCLES = 200_000
+#: The most lattice points one placement of one area may test (its bounding box, rotated).
+MAX_LATTICE_POINTS = 2_000_000
+
+
+def estimate_circles(poly: BaseGeometry, r: float) -> float:
+    """Circles the hexagonal lattice puts in ``poly``: its area over one lattice cell,
+    ``2 sqrt(3) r^2`` (an upper estimate: the erosion by ``r`` only removes circles)."""
+    return float(poly.area) / (2.0 * math.sqrt(3.0) * r * r)
+
+
+def lattice_points(poly: BaseGeometry, r: float) -> float:
+    """Points of one lattice placement over ``poly``'s bounding box (see :func:`_lattice`)."""
+    minx, miny, maxx, maxy = poly.bounds
+    half = math.hypot(maxx - minx, maxy - miny) / 2.0 + 2.0 * r
+    return (2.0 * half / (math.sqrt(3.0) * r) + 4.0) * (2.0 * half / (2.0 * r) + 4.0)
+
+
+def check_size(polys: list[tuple[int, BaseGeometry]], r: float) -> None:
+    """Refuse, with one line, a site whose packing would not fit the limits above."""
+    from grassland import InputError
+
+    total = 0.0
+    for area_id, poly in polys:
+        pts = lattice_points(poly, r)
+        if pts > MAX_LATTICE_POINTS:
+            raise InputError(
+                f"area {area_id}: too large for unit circles of radius {r:g} m (its packing "
+                f"would test {pts:.3g} lattice points, at most {MAX_LATTICE_POINTS:,}); split "
+                "it into smaller features or use a larger circle_radius_m"
+            )
+        total += estimate_circles(poly, r)
+    if total > MAX_CIRCLES:
+        raise InputError(
+            f"the site would hold about {total:.3g} unit circles of radius {r:g} m, at most "
+            f"{MAX_CIRCLES:,}: plan it in parts or use a larger circle_radius_m"
+        )

@@ -109,36 +109,61 @@ class UAVProfile:
 
 # --- validation -------------------------------------------------------------------------------
 
-_POSITIVE = (
-    "mass_kg",
-    "rotor_area_m2",
-    "air_density_kg_m3",
-    "gravity_m_s2",
-    "power_efficiency",
-    "battery_j",
-    "cruise_speed_m_s",
-    "altitude_m",
-    "circle_radius_m",
-    "seed_kg_per_circle",
-)
-_NON_NEGATIVE = (
-    "battery_reserve",
-    "gamma",
-    "seeding_energy_j_per_kg",
-    "photo_energy_j",
-    "seeding_time_s_per_kg",
-    "photo_time_s",
-    "turnaround_s",
-)
-_INTEGERS = ("rotors", "servo_channel", "servo_open_pwm", "servo_closed_pwm")
+#: The documented range of every number of a profile (docs/field.md, "Profile files"):
+#: ``(low, high, low_included)``; ``high`` is always included. Generous for any real aircraft;
+#: what lies beyond is a typing mistake (and would overflow the energy model's powers).
+RANGES: dict[str, tuple[float, float, bool]] = {
+    "mass_kg": (0.0, 1e5, False),
+    "rotor_area_m2": (0.0, 1e3, False),
+    "air_density_kg_m3": (0.0, 5.0, False),
+    "gravity_m_s2": (0.0, 100.0, False),
+    "power_efficiency": (0.0, 1.0, False),
+    "battery_j": (0.0, 1e12, False),
+    "battery_reserve": (0.0, 1.0, True),  # 1 itself refused: nothing left to fly
+    "hopper_kg": (0.0, 1e5, False),
+    "cruise_speed_m_s": (0.0, 200.0, False),
+    "altitude_m": (0.0, 10_000.0, False),
+    "circle_radius_m": (0.1, 1000.0, True),
+    "seed_kg_per_circle": (1e-6, 1e4, True),
+    "gamma": (0.0, 10.0, True),
+    "seeding_energy_j_per_kg": (0.0, 1e12, True),
+    "photo_energy_j": (0.0, 1e12, True),
+    "seeding_time_s_per_kg": (0.0, 1e6, True),
+    "photo_time_s": (0.0, 1e6, True),
+    "turnaround_s": (0.0, 1e6, True),
+}
+#: Integer fields and their ranges (both ends included).
+INTEGER_RANGES: dict[str, tuple[int, int]] = {
+    "rotors": (1, 64),
+    "servo_channel": (1, 32),
+    "servo_open_pwm": (500, 2500),
+    "servo_closed_pwm": (500, 2500),
+}
 
 
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{where}: expected a number, got {value!r}")
+        raise InputError(f"{where}: expected a number, got {value!r}"[:300])
     if not math.isfinite(value):
         raise InputError(f"{where}: must be a finite number, got {value!r}")
     return float(value)
+
+
+def _in_range(value: Any, name: str, where: str) -> None:
+    low, high, closed = RANGES[name]
+    x = _number(value, f"{where}: {name}")
+    if name == "power_efficiency" and not 0.0 < x <= 1.0:
+        raise InputError(f"{where}: power_efficiency must lie in (0, 1], got {value!r}")
+    if name == "battery_reserve" and not 0.0 <= x < 1.0:
+        raise InputError(f"{where}: battery_reserve must lie in [0, 1), got {value!r}")
+    if name == "hopper_kg" and x <= 0:
+        raise InputError(f"{where}: hopper_kg must be > 0 or null, got {value!r}")
+    if not ((x >= low) if closed else (x > low)):
+        raise InputError(
+            f"{where}: {name} must be {'>=' if closed else '>'} {low:g}, got {value!r}"
+        )
+    if x > high:
+        raise InputError(f"{where}: {name} must be at most {high:g}, got {value!r}")
 
 
 def _validate(p: UAVProfile) -> None:
@@ -147,22 +172,16 @@ def _validate(p: UAVProfile) -> None:
         raise InputError("UAV profile: name must be a non-empty string")
     if not isinstance(p.description, str):
         raise InputError(f"{where}: description must be a string")
-    for name in _POSITIVE:
-        if _number(getattr(p, name), f"{where}: {name}") <= 0:
-            raise InputError(f"{where}: {name} must be > 0, got {getattr(p, name)}")
-    for name in _NON_NEGATIVE:
-        if _number(getattr(p, name), f"{where}: {name}") < 0:
-            raise InputError(f"{where}: {name} must be >= 0, got {getattr(p, name)}")
-    for name in _INTEGERS:
+    for name in RANGES:
+        if name == "hopper_kg" and p.hopper_kg is None:
+            continue
+        _in_range(getattr(p, name), name, where)
+    for name, (low, high) in INTEGER_RANGES.items():
         value = getattr(p, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise InputError(f"{where}: {name} must be a positive integer, got {value!r}")
-    if p.power_efficiency > 1:
-        raise InputError(f"{where}: power_efficiency must lie in (0, 1], got {p.power_efficiency}")
-    if p.battery_reserve >= 1:
-        raise InputError(f"{where}: battery_reserve must lie in [0, 1), got {p.battery_reserve}")
-    if p.hopper_kg is not None and _number(p.hopper_kg, f"{where}: hopper_kg") <= 0:
-        raise InputError(f"{where}: hopper_kg must be > 0 or null, got {p.hopper_kg}")
+            raise InputError(f"{where}: {name} must be a positive integer, got {value!r}"[:300])
+        if not low <= value <= high:
+            raise InputError(f"{where}: {name} must be an integer in [{low}, {high}], got {value}")
     if not isinstance(p.units, str) or not p.units:
         raise InputError(f"{where}: units must be a non-empty string")
     if not isinstance(p.sources, Mapping) or not all(
@@ -372,5 +391,3 @@ def load_profile(spec: str | Path | None) -> UAVProfile:
     raw = read_text(path)
     data = loads_strict(raw, str(path))
     return profile_from_dict(data, str(path))
-
-
