@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from pyproj import Transformer
 
-from grassland import InputError
+from grassland import InputError, evaluate
 from grassland.app.cli import main
 from grassland.field.geo import (
     choose_crs,
@@ -246,3 +246,73 @@ def test_extreme_but_valid_profiles_fail_with_one_line_or_plan(
         assert "Traceback" not in err and "internal error" not in err, (combo, err)
         if rc != 0:
             assert err.count("\n") == 1, (combo, err)
+
+
+# --- 5. greedy: a plan first, then the growth -------------------------------------------------
+
+
+def _big_instance(n: int, cap: int, battery: float = 1e18) -> Any:
+    from grassland import Instance
+    from grassland.core.instance import Area
+
+    rng = np.random.default_rng(7)
+    xy = rng.uniform(0.0, 1000.0, (n, 2))
+    deg = rng.uniform(0.3, 0.8, n)
+    areas = tuple(Area(i + 1, float(x), float(y), float(d), cap)
+                  for i, ((x, y), d) in enumerate(zip(xy, deg, strict=True)))  # fmt: skip
+    return Instance(name="big", base=(500.0, 500.0), battery_capacity=battery, areas=areas)
+
+
+def test_greedy_nearest_neighbour_is_the_core_tour() -> None:
+    from grassland.heuristics.greedy import nearest_neighbour
+
+    from grassland import Instance
+    from grassland.core.instance import Area
+    from grassland.core.tours import nearest_neighbour_tour
+
+    for s in range(20):
+        rng = np.random.default_rng(s)
+        n = int(rng.integers(1, 40))
+        xy = rng.integers(0, 15, (n, 2)).astype(float)  # many ties on purpose
+        areas = tuple(Area(i + 1, x, y, 0.5, 3) for i, (x, y) in enumerate(xy))
+        inst = Instance(name="t", base=(7.0, 7.0), battery_capacity=1e9, areas=areas)
+        assert nearest_neighbour(inst).tolist() == nearest_neighbour_tour(inst).tolist()
+
+
+def test_greedy_stopped_by_its_time_limit_returns_a_feasible_plan() -> None:
+    import time
+
+    from grassland.app import algorithms
+
+    inst = _big_instance(600, 1000)  # 600,000 units to grow: far beyond 0.3 s
+    start = time.perf_counter()
+    r = algorithms.run("greedy", inst, seed=0, time_limit=0.3)
+    elapsed = time.perf_counter() - start
+    assert r.tour is not None and r.sigma is not None
+    ev = evaluate(inst, r.tour, r.sigma)
+    assert ev.feasible and ev.restored >= inst.n  # at least sigma = 1 everywhere
+    assert "stopped" in r.stats
+    assert elapsed < 30.0  # generous: the point is that it returns, with a plan
+
+
+def test_greedy_publishes_sigma_one_before_growing() -> None:
+    """A run killed at its hard stop returns the last plan published: the first is sigma = 1."""
+    from grassland.heuristics.greedy import greedy
+
+    from grassland.core import budget
+
+    inst = _big_instance(50, 20)
+    seen: list[tuple[list[int], list[int]]] = []
+    with budget.publishing(lambda t, s: seen.append((list(t), list(s)))):
+        r = greedy(inst)
+    assert len(seen) == 2
+    assert seen[0][1] == [1] * inst.n
+    assert r.sigma is not None and seen[1][1] == r.sigma.tolist()
+    assert "evaluations" in r.stats  # no limit: counted as before
+
+
+def test_greedy_without_a_feasible_sigma_one_has_no_plan() -> None:
+    from grassland.heuristics.greedy import greedy
+
+    r = greedy(_big_instance(20, 5, battery=1.0))
+    assert r.tour is None and r.sigma is None
