@@ -14,6 +14,14 @@ plan of its instance (a tour that misses an area, sigma out of range, ...) is st
 run with the reason, never scored; a file that is not a solution file at all is counted as
 failed. Either makes the command exit 1 after one line with the count. A file for an instance
 that was not given is skipped (and counted).
+
+Refused with one line (exit 2), before anything is written: two files of one run (the same
+instance, algorithm and seed; a file without a seed gets the smallest seed no other file of its
+instance and algorithm has), naming both; a reference that a scored plan contradicts (a feasible
+plan restoring more than the proven optimum or upper bound, or any feasible plan of an instance
+recorded infeasible), naming the file; a reference value outside ``[0, C]``, ``C`` the sum of the
+capacities of the instance's restorable areas. The tables cover the instances that some file
+matched, not every instance given.
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -119,6 +128,99 @@ def score_file(path: Path, by_name: dict[str, Instance], label: str) -> dict[str
     return row
 
 
+def _number_runs(rows: list[dict[str, Any]], files: Sequence[Path]) -> None:
+    """Fill in missing seeds and the run numbers; two files of one run are refused.
+
+    A file without a seed gets the smallest seed that no other file of its (instance,
+    algorithm) has; ``run`` counts the files of each (instance, algorithm) in file order."""
+    seen: dict[tuple[str, str, int], Path] = {}
+    for row, path in zip(rows, files, strict=True):
+        if row["seed"] is not None:
+            key = (row["instance"], row["algorithm"], int(row["seed"]))
+            if key in seen:
+                raise InputError(
+                    f"--solutions: {seen[key]} and {path} are both the run of {key[1]} on "
+                    f"{key[0]} with seed {key[2]}; score takes one file per run: remove one "
+                    "or give it its own seed"
+                )
+            seen[key] = path
+    counters: dict[tuple[str, str], int] = {}
+    for row, path in zip(rows, files, strict=True):
+        k = (row["instance"], row["algorithm"])
+        counters[k] = counters.get(k, 0) + 1
+        row["run"] = counters[k] - 1
+        if row["seed"] is None:
+            seed = 0
+            while (*k, seed) in seen:
+                seed += 1
+            row["seed"] = seed
+            seen[(*k, seed)] = path
+
+
+def _solu_source(name: str, ref_dirs: Sequence[Path]) -> str:
+    """Where the reference of ``name`` was read: the first ``.solu`` or ``.csv`` file of the
+    reference folders that names it (for messages)."""
+    from grassland.app import solu
+
+    for d in ref_dirs:
+        for path in sorted(Path(d).glob("*.csv")) if Path(d).is_dir() else []:
+            text = path.read_text(encoding="utf-8", errors="replace")
+            if re.search(rf"^{re.escape(name)},", text, re.MULTILINE):
+                return str(path)
+        for path in sorted(Path(d).glob("*.solu")) if Path(d).is_dir() else []:
+            try:
+                if name in solu.parse_solu(read_text(path), str(path)):
+                    return str(path)
+            except InputError:
+                continue
+    return "the references"
+
+
+def check_references(rows: Sequence[dict[str, Any]], files: Sequence[Path], refs: Any,
+                     ref_dirs: Sequence[Path], by_name: dict[str, Instance]) -> None:  # fmt: skip
+    """Refuse (one line of :class:`InputError`) a reference of a scored instance that is out
+    of ``[0, C]`` (``C`` the sum of its capacities, :func:`grassland.app.solu.capacity_sum`) or
+    that a scored feasible plan contradicts: more restored than the optimum or upper bound it
+    records, or a feasible plan of an instance it records infeasible. Gaps against such a
+    reference were negative (-250 % for an ``=opt=`` 10 and a plan restoring 35)."""
+    import math
+
+    from grassland.app import solu
+
+    for d in ref_dirs:  # every .solu record of a scored instance, in range
+        solu.read_solu_dir(d, by_name)
+    for name, ref in refs.iterrows():
+        top = solu.capacity_sum(by_name[str(name)])
+        for col in ("restored", "upper_bound"):
+            v = ref.get(col)
+            if v is not None and not (isinstance(v, float) and math.isnan(v)) and \
+                    not 0 <= float(v) <= top:  # fmt: skip
+                raise InputError(
+                    f"{_solu_source(str(name), ref_dirs)}: the reference of {name} says "
+                    f"{col} {float(v):g}, outside [0, {top}] ({top} being the sum of the "
+                    "capacities of its restorable areas); the reference is wrong"
+                )
+    for row, path in zip(rows, files, strict=True):
+        name = row["instance"]
+        if row["status"] != "ok" or not row.get("feasible") or name not in refs.index:
+            continue
+        ref, restored = refs.loc[name], int(row["restored"])
+        status, ub = str(ref["status"]), ref.get("upper_bound")
+        if status == "infeasible":
+            said = "that it is infeasible"
+        elif status != "best known" and ub is not None and not math.isnan(float(ub)) \
+                and restored > float(ub) + 1e-9:  # fmt: skip
+            what = "optimum" if status == "optimal" else "upper bound"
+            said = f"a proven {what} of {float(ub):g}"
+        else:
+            continue
+        raise InputError(
+            f"{_solu_source(name, ref_dirs)}: the reference of {name} says {said}, but "
+            f"{path} holds a feasible plan restoring {restored} (re-scored by the evaluator); "
+            "the reference is wrong: fix or remove it"
+        )
+
+
 def _head(label: str, instances: Sequence[Instance], names: Sequence[str], files: int,
           refs: Any) -> str:  # fmt: skip
     from grassland.app.report.names import label as alg_label
@@ -155,7 +257,7 @@ def command(args: argparse.Namespace) -> int:
     sols = solution_files(args.solutions)
     if args.out_dir.exists() and not args.out_dir.is_dir():
         raise InputError(f"--out-dir: {args.out_dir} is not a folder")
-    rows, broken, unmatched = [], [], 0
+    rows, row_files, broken, unmatched = [], [], [], 0
     base = os.path.commonpath([str(p.resolve().parent) for p in sols])
     for path in sols:
         got = score_file(path, by_name, os.path.relpath(path.resolve(), base))
@@ -165,16 +267,17 @@ def command(args: argparse.Namespace) -> int:
             broken.append(got)
         else:
             rows.append(got)
-    counters: dict[tuple[str, str], int] = {}
-    for row in rows:  # a file without a seed gets the next free number of its (instance, alg)
-        k = (row["instance"], row["algorithm"])
-        counters[k] = counters.get(k, 0) + 1
-        if row["seed"] is None:
-            row["seed"] = counters[k] - 1
-        row["run"] = counters[k] - 1
+            row_files.append(path)
+    _number_runs(rows, row_files)
     if unmatched and not quiet:
         print(f"{unmatched} solution file(s) name an instance that was not given; skipped",
               file=sys.stderr)  # fmt: skip
+    matched = {row["instance"] for row in rows}
+    instances = [i for i in instances if i.name in matched]  # the instances scored
+    ref_dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
+    refs = sources.find_references(instances, ref_dirs) if instances else None
+    if refs is not None:
+        check_references(rows, row_files, refs, ref_dirs, {i.name: i for i in instances})
     args.out_dir.mkdir(parents=True, exist_ok=True)
     db = args.out_dir / "runs.sqlite"
     tmp = args.out_dir / ".runs.sqlite.tmp"
@@ -187,10 +290,8 @@ def command(args: argparse.Namespace) -> int:
     os.replace(tmp, db)  # a fresh store every time: a file removed from DIR leaves no row
     names = ordered(list(frame["algorithm"].unique())) if len(frame) else []
     label = args.name or args.out_dir.resolve().name
-    ref_dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
-    refs = sources.find_references(instances, ref_dirs)
     written: list[Path] = []
-    if names:
+    if names and refs is not None:
         camp = Campaign(label, frame, instances, refs, names)
         tables = build_tables(camp)
         for t in tables:

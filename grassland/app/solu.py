@@ -8,7 +8,10 @@ The grammar (MIPLIB's, docs/formats.md) is one record per line, fields separated
     =inf=      NAME          proven infeasible: no plan fits the battery
 
 Blank lines and lines starting with ``#`` are ignored. A name has at most one ``=opt=`` or
-``=inf=`` record and never both kinds; ``=best=`` never exceeds ``=bestdual=``.
+``=inf=`` record and never both kinds; ``=best=`` never exceeds ``=bestdual=``; no value is
+negative. Where the instance is known (:func:`check_record`), every value lies within
+``[0, C]``, ``C`` the sum of the capacities of its restorable areas: no plan restores more, so a
+record above it is wrong (it would make every gap against it look large, or negative).
 
 ``results/exact/X.solu`` is written from ``results/exact/X.csv`` (the proofs' rows), and
 ``results/exact/solutions/NAME.json`` holds the reference plan of every instance as a
@@ -22,7 +25,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -72,6 +75,8 @@ def parse_solu(text: str, source: str = "<string>") -> dict[str, SoluRecord]:
                 raise InputError(f"{where}: {parts[2]!r} is not a finite number")
             if kind in ("=opt=", "=best=") and value != int(value):
                 raise InputError(f"{where}: a restored total is an integer, got {parts[2]}")
+            if value < 0:
+                raise InputError(f"{where}: a restored total is at least 0, got {parts[2]}")
         seen = raw.setdefault(name, {})
         if kind in seen:
             raise InputError(f"{where}: a second {kind} record for {name}")
@@ -97,8 +102,35 @@ def parse_solu(text: str, source: str = "<string>") -> dict[str, SoluRecord]:
     return out
 
 
-def read_solu_dir(exact_dir: Path) -> dict[str, SoluRecord]:
-    """Every record of every ``*.solu`` file in ``exact_dir`` (a name in two files: error)."""
+def capacity_sum(inst: Any) -> int:
+    """The most unit circles any plan of ``inst`` can restore: the sum of the capacities of
+    its restorable areas."""
+    return int(sum(int(c) for c in inst.cap))
+
+
+def check_record(rec: SoluRecord, inst: Any, source: str) -> None:
+    """One line of :class:`InputError` when a value of ``rec`` lies outside ``[0, C]`` of its
+    instance ``inst`` (``C`` :func:`capacity_sum`)."""
+    top = capacity_sum(inst)
+    kind = "=opt=" if rec.status == "optimal" else "=best="
+    for what, v in ((kind, rec.value), ("=bestdual=", None if rec.status == "optimal" else
+                                        rec.bound)):  # fmt: skip
+        if v is None:
+            continue
+        if not 0 <= v <= top:
+            shown = int(v) if float(v).is_integer() else v
+            raise InputError(
+                f"{source}: {what} {rec.name} {shown}: outside [0, {top}], {top} being the sum "
+                "of the capacities of its restorable areas (no plan restores more); the "
+                "record is wrong"
+            )
+
+
+def read_solu_dir(
+    exact_dir: Path, instances: Mapping[str, Any] | None = None
+) -> dict[str, SoluRecord]:
+    """Every record of every ``*.solu`` file in ``exact_dir`` (a name in two files: error);
+    each record of an instance in ``instances`` (by name) is checked by :func:`check_record`."""
     from grassland.core.io import read_text
 
     out: dict[str, SoluRecord] = {}
@@ -106,6 +138,8 @@ def read_solu_dir(exact_dir: Path) -> dict[str, SoluRecord]:
         for name, rec in parse_solu(read_text(path), str(path)).items():
             if name in out and out[name] != rec:
                 raise InputError(f"{path}: {name} has another record in an earlier .solu file")
+            if instances is not None and name in instances:
+                check_record(rec, instances[name], str(path))
             out[name] = rec
     return out
 
@@ -129,12 +163,15 @@ def solu_lines(refs: pd.DataFrame) -> str:
     return "\n".join(lines) + "\n"
 
 
-def references_from_solu(exact_dir: Path, names: Sequence[str]) -> pd.DataFrame:
+def references_from_solu(
+    exact_dir: Path, names: Sequence[str], instances: Mapping[str, Any] | None = None
+) -> pd.DataFrame:
     """References of ``names`` that only a ``.solu`` record gives, in the frame shape of
-    :func:`grassland.app.report.load.load_references` (no plan: ``tour``/``sigma`` empty)."""
+    :func:`grassland.app.report.load.load_references` (no plan: ``tour``/``sigma`` empty);
+    the records of ``instances`` (by name) are checked against them (:func:`check_record`)."""
     import pandas as pd
 
-    recs = read_solu_dir(exact_dir)
+    recs = read_solu_dir(exact_dir, instances)
     rows: list[tuple[str, str, float | None, float | None]] = []
     for name in names:
         r = recs.get(name)
@@ -270,6 +307,7 @@ def check_references(exact_dir: Path, instances_dir: Path) -> list[str]:
 
         inst = read_instance(Path(instances_dir) / f"{name}.json")
         try:
+            check_record(rec, inst, f"{exact_dir}")
             tour, sigma = read_plan(inst, sol)
         except InputError as exc:
             problems.append(f"{name}: {exc}")

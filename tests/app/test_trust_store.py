@@ -9,17 +9,22 @@ column of every row as the store holds it; LaTeX tables escape every special cha
 from __future__ import annotations
 
 import hashlib
+import json
 import sqlite3
 from pathlib import Path
 
-import numpy as np
 import pytest
 
+from grassland.app import solu
 from grassland.app import store as store_mod
 from grassland.app.cli import main
 from grassland.app.records import RunRecord
 from grassland.app.store import Store, StoreWriteError, params_key, runs_sql
 from grassland.core.errors import InputError
+from grassland.core.instance import read_instance
+from tests.conftest import ROOT
+
+EXACT = ROOT / "results" / "exact"
 
 
 def _rec(seed: int = 0, **kw) -> RunRecord:
@@ -186,3 +191,128 @@ def test_disk_full_under_compare_is_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(store_mod, "CONNECT_HOOK", None)
     with Store(db) as store:
         assert 0 < store.count() < 60
+
+
+# --- 2, 3. score: duplicate runs, references that a plan contradicts or no instance allows -----
+
+N5 = [ROOT / "instances" / f"small-s600-n5-i{k}.json" for k in (1, 2)]
+
+
+def _solutions(folder: Path, seeds=(0, 1), names=("small-s600-n5-i1",)) -> list[Path]:
+    """Reference plans (feasible, optimal) as another program's solution files."""
+    folder.mkdir(exist_ok=True)
+    out = []
+    for name in names:
+        data = json.loads((EXACT / "solutions" / f"{name}.json").read_text())
+        for seed in seeds:
+            data.update(algorithm="mine", seed=seed)
+            path = folder / f"{name}-{seed}.json"
+            path.write_text(json.dumps(data))
+            out.append(path)
+    return out
+
+
+@pytest.fixture
+def no_figures(monkeypatch):
+    """The figures are not what these tests are about (matplotlib takes seconds)."""
+    from grassland.app import anytime_figures, figures
+
+    monkeypatch.setattr(figures, "write_all", lambda *a, **k: [])
+    monkeypatch.setattr(anytime_figures, "write_all", lambda *a, **k: [])
+
+
+def _score(tmp_path: Path, *extra: str, instances=N5) -> int:
+    return main(["score", "--instances", *map(str, instances), "--solutions",
+                 str(tmp_path / "sols"), "--out-dir", str(tmp_path / "out"), *extra])  # fmt: skip
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert not any("Traceback" in line or "internal error" in line for line in err)
+    assert err[-1].startswith("grassland: error: ")
+    return err[-1]
+
+
+def test_score_refuses_two_files_of_one_run_naming_both(tmp_path, capsys):
+    first, _ = _solutions(tmp_path / "sols")
+    twin = tmp_path / "sols" / "copy.json"
+    twin.write_bytes(first.read_bytes())
+    assert _score(tmp_path) == 2
+    line = _one_error_line(capsys)
+    assert str(first) in line and str(twin) in line and "seed 0" in line and "mine" in line
+    assert not (tmp_path / "out" / "runs.sqlite").exists()
+
+
+def test_score_gives_a_seedless_file_a_free_seed(tmp_path):
+    _solutions(tmp_path / "sols", seeds=(0,))
+    data = json.loads((tmp_path / "sols" / "small-s600-n5-i1-0.json").read_text())
+    data.pop("seed")
+    (tmp_path / "sols" / "a-first.json").write_text(json.dumps(data))  # sorted before seed 0
+    from grassland.app import score
+
+    rows = [score.score_file(p, {"small-s600-n5-i1": read_instance(N5[0])}, p.name)
+            for p in sorted((tmp_path / "sols").glob("*.json"))]  # fmt: skip
+    score._number_runs(rows, sorted((tmp_path / "sols").glob("*.json")))
+    assert sorted(r["seed"] for r in rows) == [0, 1] and sorted(r["run"] for r in rows) == [0, 1]
+
+
+@pytest.mark.parametrize(("record", "said"), [
+    ("=opt= small-s600-n5-i1 10", "says a proven optimum of 10, but"),
+    ("=best= small-s600-n5-i1 5\n=bestdual= small-s600-n5-i1 20", "proven upper bound of 20"),
+    ("=inf= small-s600-n5-i1", "says that it is infeasible, but"),
+])  # fmt: skip
+def test_score_refuses_a_reference_that_a_feasible_plan_contradicts(tmp_path, capsys, record,
+                                                                    said):  # fmt: skip
+    (first, _) = _solutions(tmp_path / "sols")
+    (tmp_path / "ex").mkdir()
+    (tmp_path / "ex" / "mine.solu").write_text(record + "\n")
+    assert _score(tmp_path, "--exact-dir", str(tmp_path / "ex")) == 2
+    line = _one_error_line(capsys)
+    assert said in line and str(tmp_path / "ex" / "mine.solu") in line
+    assert str(first) in line and "restoring 42" in line  # its optimum, re-scored
+    assert not (tmp_path / "out" / "runs.sqlite").exists()
+
+
+def test_a_better_plan_than_a_best_known_value_is_no_contradiction(tmp_path, no_figures):
+    _solutions(tmp_path / "sols", seeds=(0,))
+    (tmp_path / "ex").mkdir()
+    (tmp_path / "ex" / "mine.solu").write_text("=best= small-s600-n5-i1 40\n")
+    assert _score(tmp_path, "--exact-dir", str(tmp_path / "ex"), instances=N5[:1]) == 0
+
+
+@pytest.mark.parametrize("record", ["=opt= small-s600-n5-i1 1000",
+                                    "=best= small-s600-n5-i1 50\n=bestdual= small-s600-n5-i1 76"])
+def test_score_refuses_a_reference_above_the_sum_of_capacities(tmp_path, capsys, record):
+    _solutions(tmp_path / "sols")
+    (tmp_path / "ex").mkdir()
+    (tmp_path / "ex" / "mine.solu").write_text(record + "\n")
+    assert _score(tmp_path, "--exact-dir", str(tmp_path / "ex")) == 2
+    line = _one_error_line(capsys)
+    assert "outside [0, 75]" in line and "small-s600-n5-i1" in line  # 5 areas of capacity 15
+
+
+def test_solu_values_are_checked_against_a_known_instance(tmp_path):
+    inst = read_instance(N5[0])
+    assert solu.capacity_sum(inst) == 75
+    (tmp_path / "a.solu").write_text("=opt= small-s600-n5-i1 76\n=opt= other 500\n")
+    assert solu.read_solu_dir(tmp_path)["other"].value == 500  # no instance known: parsed
+    with pytest.raises(InputError, match=r"a.solu: =opt= small-s600-n5-i1 76: outside \[0, 75\]"):
+        solu.read_solu_dir(tmp_path, {inst.name: inst})
+    with pytest.raises(InputError, match="outside"):
+        solu.references_from_solu(tmp_path, [inst.name], {inst.name: inst})
+    ok = solu.parse_solu("=opt= x 0\n=best= y 75\n=bestdual= y 75.5\n")
+    assert ok["x"].value == 0 and ok["y"].bound == 75.5
+    for bad in ("=opt= x -1", "=best= x -3", "=bestdual= x -0.5", "=opt= x 1.5"):
+        with pytest.raises(InputError, match="at least 0|an integer"):
+            solu.parse_solu(bad)
+
+
+def test_score_counts_the_instances_it_scored(tmp_path, no_figures):
+    _solutions(tmp_path / "sols", seeds=(0, 1, 2))
+    given = sorted((ROOT / "instances").glob("small-s600-n5-*.json"))
+    assert len(given) == 5 and _score(tmp_path, instances=given) == 0
+    readme = (tmp_path / "out" / "README.md").read_text()
+    assert "3 solution file(s) on 1 instance(s)" in readme
+    assert "1 of the instances have a proven optimum" in readme
+    gaps = (tmp_path / "out" / "tables" / "gaps.csv").read_text()
+    assert "small-s600-n5-i2" not in gaps and "small-s600-n5-i1" in gaps
