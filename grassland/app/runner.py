@@ -520,7 +520,9 @@ def run(
     if isolate is None:
         isolate = isolation_available()
     spec = algorithms.get(name)
-    if not isolate:
+    # exec: programs run in a process of their own, with their own limit (T + grace) and
+    # cleanup (grassland.app.external); a guard's hard stop would kill them first, unclean
+    if not isolate or spec.kind == "external":
         try:
             return _in_process(name, inst, seed, time_limit, params, memory_limit)
         except (InputError, RunFailed):

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING
 
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
-from grassland.core.instance import Instance
+from grassland.core.instance import NAME_PATTERN, Instance, check_regular_file
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -57,6 +57,9 @@ def expand_instances(items: Sequence[str]) -> list[Path]:
             out += hits
         elif p.is_file():
             out.append(p)
+        elif p.exists():  # a named pipe, a <(...) substitution (/dev/fd/N), a device
+            check_regular_file(p)  # raises, with what it is
+            raise InputError(f"--instances: {item}: not a regular file or folder")
         else:
             raise InputError(f"--instances: {item}: no such file or folder")
     seen: set[Path] = set()
@@ -80,12 +83,18 @@ def campaign_name(files: Sequence[Path]) -> str:
         if len(set(tokens)) != 1:
             break
         common.append(tokens[0])
-    if common:
+    if common and _safe_component("-".join(common)):
         return "-".join(common)
     parents = {f.resolve().parent for f in files}
     if len(parents) == 1:
         return next(iter(parents)).name or "custom"
     return "custom"
+
+
+def _safe_component(name: str) -> bool:
+    """Can ``name`` be one folder under ``--out-dir`` (the campaign's)? Not empty, ``.`` or
+    ``..`` (the stem of a file ``...json``), no separator."""
+    return name not in ("", ".", "..") and "/" not in name and "\0" not in name
 
 
 def reference_dirs(out_dir: Path, exact_dir: Path | None,
@@ -107,6 +116,8 @@ def _proved_on(ref_dir: Path, name: str) -> Instance | None:
     """The instance file a reference of ``ref_dir`` was proved on, when it is at hand."""
     from grassland.core.instance import read_instance
 
+    if NAME_PATTERN.fullmatch(name) is None:  # a name from a reference file: never a path
+        return None
     try:
         path = Path(ref_dir).resolve().parents[1] / "instances" / f"{name}.json"
     except IndexError:

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import re
+import stat
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -55,6 +58,11 @@ CONSTANT_RANGES: dict[str, tuple[float, float]] = {
 }
 #: Characters in an instance name.
 MAX_NAME_LENGTH = 200
+#: The one pattern of an instance name (docs/formats.md): it names files (solutions, references,
+#: the run's instance file of an ``exec:`` program), so it is one safe path component: letters,
+#: digits, ``.``, ``_`` and ``-``, starting with a letter or a digit (so never ``.``, ``..``, a
+#: hidden file or an option), no ``/``, no spaces.
+NAME_PATTERN = re.compile(rf"[A-Za-z0-9][A-Za-z0-9._-]{{0,{MAX_NAME_LENGTH - 1}}}")
 #: An instance or solution file larger than this is refused before it is read.
 MAX_FILE_BYTES = 32 * 2**20
 # JSON nesting depth and integer digits: grassland.core.io.MAX_JSON_DEPTH / MAX_INT_DIGITS
@@ -303,17 +311,27 @@ def _area_id(value: Any, where: str) -> None:
         )
 
 
-def _check_name(name: Any) -> None:
+def check_name(name: Any) -> str:
+    """``name`` if it is a valid instance name (:data:`NAME_PATTERN`), else :class:`InputError`.
+
+    Every instance built or read passes here; code that makes a file name of a name that comes
+    from elsewhere (a store row, a ``.solu`` line) calls it too."""
     if not isinstance(name, str) or not name:
         raise InputError("name: expected a non-empty string")
     if len(name) > MAX_NAME_LENGTH:
         raise InputError(f"name: at most {MAX_NAME_LENGTH} characters, got {len(name)}")
-    if not name.isprintable():
-        raise InputError("name: must not contain control characters")
+    if NAME_PATTERN.fullmatch(name) is None:
+        shown = repr(name) if len(name) <= 60 else repr(name[:57]) + "..."
+        raise InputError(
+            f"name: {shown} is not a valid instance name (letters, digits, '.', '_' and '-', "
+            "starting with a letter or digit; no '/' or spaces)"
+        )
+    return name
+
 
 
 def _validate(inst: Instance) -> None:
-    _check_name(inst.name)
+    check_name(inst.name)
     if len(inst.base) != 2:
         raise InputError("base: expected x and y")
     _number(inst.base[0], "base.x", -MAX_COORDINATE, MAX_COORDINATE)
@@ -397,7 +415,7 @@ def instance_from_dict(data: Any) -> Instance:
         raise InputError(f"format: expected {FORMAT!r}, got {fmt!r}"[:200])
     _unknown(d, _TOP_KEYS, "instance")
     name = _require(d, "name", "")
-    _check_name(name)
+    check_name(name)
     base = _mapping(_require(d, "base", ""), "base")
     _unknown(base, {"x", "y"}, "base")
     bx, by = _require(base, "x", "base."), _require(base, "y", "base.")
@@ -483,10 +501,37 @@ def parse_instance(text: str, source: str = "<string>") -> Instance:
         raise InputError(f"{source}: {exc}") from None
 
 
+def check_regular_file(path: str | Path, what: str = "instance file") -> None:
+    """Refuse anything but a regular file (or a symlink to one) with one line, without ever
+    blocking: a named pipe (FIFO), a ``<(...)`` process substitution (``/dev/fd/N``), a device
+    or a socket is refused, since reading it could wait forever and it can be read only once."""
+    p = Path(path)
+    try:
+        mode = os.stat(p).st_mode  # follows symlinks; never opens, so never blocks
+    except FileNotFoundError:
+        raise InputError(f"{p}: no such file") from None
+    except PermissionError:
+        raise InputError(f"{p}: cannot read (permission denied)") from None
+    except OSError as exc:
+        raise InputError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{p}: is a directory, expected a file")
+    if not stat.S_ISREG(mode):
+        kind = (
+            "a named pipe or a <(...) substitution" if stat.S_ISFIFO(mode)
+            else "a socket" if stat.S_ISSOCK(mode) else "a device"
+        )  # fmt: skip
+        raise InputError(
+            f"{p}: is {kind}, not a regular file; an {what} must be a regular file "
+            "(save it first: cmd > file.json)"
+        )
+
+
 def read_instance(path: str | Path) -> Instance:
-    """Read and validate an instance file."""
+    """Read and validate an instance file (a regular file: :func:`check_regular_file`)."""
     from grassland.core.io import read_text
 
+    check_regular_file(path)
     return parse_instance(read_text(path, MAX_FILE_BYTES), str(path))
 
 
