@@ -55,6 +55,9 @@ LONG_CROSS_CHECKS = (
     "tests/formulations/test_labelling.py::test_weak_incumbent_is_raised_round_by_round",
     "tests/baselines/test_shortest_tour.py::test_shortest_tours_on_the_small_set",
     "tests/app/test_resume.py::test_sigkill_mid_campaign_then_restart",
+    # one parameter of a family (the others stay quick): 22 s of CPU, the hardest random tiny
+    # instance for the full enumeration; seeds 1000-1028 and test_tiny_instances_* cover the rest
+    "tests/formulations/test_labelling.py::test_random_tiny_instances_match_full_enumeration[1029]",
 )
 
 
@@ -62,6 +65,6 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Mark ``slow``: everything under ``tests/slow/`` and the :data:`LONG_CROSS_CHECKS`."""
     slow = ROOT / "tests" / "slow"
     for item in items:
-        long_check = item.nodeid.split("[")[0] in LONG_CROSS_CHECKS
+        long_check = {item.nodeid, item.nodeid.split("[")[0]} & set(LONG_CROSS_CHECKS)
         if long_check or slow in Path(str(item.fspath)).parents:
             item.add_marker(pytest.mark.slow)

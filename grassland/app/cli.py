@@ -99,7 +99,15 @@ def _add_verbosity(p: argparse.ArgumentParser, default: Any) -> None:
                    help="print more: every failed run with its error")  # fmt: skip
 
 
-def _parser() -> argparse.ArgumentParser:
+def _command_of(argv: Sequence[str] | None) -> str | None:
+    """The subcommand named on the command line (the first word that is not an option)."""
+    words = sys.argv[1:] if argv is None else argv
+    return next((w for w in words if not w.startswith("-")), "")
+
+
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The whole parser; given ``command``, the other top-layer subcommands get their name and
+    help only, so ``--version``, ``--help`` and ``verify`` import none of their modules."""
     p = _Parser(prog="grassland", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"grassland {_version()}")
     _add_verbosity(p, False)
@@ -133,8 +141,10 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--force", action="store_true", help="replace read-only instance files")
 
     for name, (module, help_text) in _PLUGINS.items():
-        plugin = importlib.import_module(module)
-        plugin.add_arguments(sub.add_parser(name, help=help_text))
+        child = sub.add_parser(name, help=help_text)
+        if command is None or command == name:
+            # only the subcommand asked for is imported: its module may load pandas or a solver
+            importlib.import_module(module).add_arguments(child)
     for child in sub.choices.values():
         _add_verbosity(child, argparse.SUPPRESS)  # SUPPRESS: the top-level value stands
     return p
@@ -261,7 +271,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # then printed four lines of "leaked semlock objects" warnings to the user
         signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        args = _parser().parse_args(argv)
+        args = _parser(_command_of(argv)).parse_args(argv)
         with allow_replacing_readonly(bool(getattr(args, "force", False))):
             handler = {"solve": _solve, "verify": _verify, "generate": _generate}
             if args.command in handler:

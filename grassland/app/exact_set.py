@@ -20,9 +20,10 @@ import argparse
 import statistics
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
+if TYPE_CHECKING:
+    import pandas as pd
 
 from grassland.app import algorithms
 from grassland.app.records import RunRecord, from_csv, to_csv
@@ -92,6 +93,7 @@ def reference_frame(records: Iterable[RunRecord]) -> pd.DataFrame:
     :mod:`grassland.app.solu` read: ``instance``, ``status`` (the exact status), ``restored``
     (``None`` without a feasible plan), ``upper_bound``, ``gap``, ``seconds``, ``tour``,
     ``sigma``, in the records' order."""
+    import pandas as pd  # deferred: the CLI starts without pandas
     rows = [{"instance": r.instance, "status": r.exact_status,
              "restored": r.restored if r.feasible else None, "upper_bound": r.upper_bound,
              "gap": r.gap, "seconds": r.runtime_s, "tour": list(r.tour or []),
