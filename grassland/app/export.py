@@ -10,6 +10,10 @@
   ``index`` the generation). ``instance, algorithm, seed, params_key`` join it to ``runs.csv``;
 - ``DIR/ioh/``: the runs with an evaluation history in the IOHprofiler format (the JSON meta file
   plus ``.dat`` files that IOHanalyzer and iohinspector read), see :func:`write_ioh`.
+
+Every value is the store's own, column by column (:func:`plain_rows`): a run that failed leaves
+its missing values missing, never ``nan`` in a text column or ``12.0`` for an integer in the runs
+that succeeded. A folder that cannot be written is one line with the cause.
 """
 
 from __future__ import annotations
@@ -21,10 +25,12 @@ import json
 import math
 import re
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+from grassland.app.records import RunRecord
 from grassland.core.errors import InputError
 from grassland.core.io import atomic_write_text
 
@@ -81,21 +87,60 @@ def _ids(v: Any) -> str:
     return " ".join(str(int(x)) for x in v) if isinstance(v, list) else ""
 
 
-def run_rows(frame: Any) -> list[list[Any]]:
-    """One list per run, in the order of :data:`RUN_COLUMNS`."""
+_KINDS = {f.name: str(f.metadata["kind"]) for f in fields(RunRecord)}
+
+
+def _missing(v: Any) -> bool:
+    """``None``, ``pd.NA``, ``pd.NaT`` or a float NaN (what pandas puts where a value is absent)."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return True
+    try:
+        import pandas as pd
+
+        return v is pd.NA or v is pd.NaT
+    except ImportError:  # pragma: no cover - pandas is a dependency
+        return False
+
+
+def _plain(kind: str | None, v: Any) -> Any:
+    """One value of a store column as its record field holds it."""
+    if not isinstance(v, list | dict) and _missing(v):
+        return None
+    if kind == "int":
+        return int(v)
+    if kind == "real":
+        return float(v)
+    if kind == "bool":
+        return bool(v)
+    if kind == "text":
+        return str(v)
+    return v
+
+
+def plain_rows(runs: Any) -> list[dict[str, Any]]:
+    """The runs of a store as plain dicts, column by column: from a sequence of
+    :class:`RunRecord` (the values as stored) or from :meth:`Store.frame`, whose missing values
+    (``NaN``, ``pd.NA``) become ``None`` and whose integers that pandas made floats (an integer
+    column with a missing value) integers again."""
+    if isinstance(runs, Sequence) and all(isinstance(r, RunRecord) for r in runs):
+        return [{f: getattr(r, f) for f in _KINDS} for r in runs]
+    rows: Iterable[Mapping[str, Any]] = runs.to_dict("records")
+    return [{k: _plain(_KINDS.get(str(k)), v) for k, v in r.items()} for r in rows]
+
+
+def run_rows(runs: Any) -> list[list[Any]]:
+    """One list per run, in the order of :data:`RUN_COLUMNS` (``runs``: see
+    :func:`plain_rows`)."""
     out = []
-    for r in frame.to_dict("records"):
-        stats = r.get("stats") if isinstance(r.get("stats"), dict) else {}
-        evals = stats.get("evaluations") if isinstance(stats, dict) else None
-        feasible = r.get("feasible")
+    for r in plain_rows(runs):
+        error = r.get("error")
         out.append([
             r["instance"], r["algorithm"], int(r["seed"]), r["params_key"], r.get("run"),
             r.get("campaign_seed"),
             json.dumps(r.get("params"), sort_keys=True) if r.get("params") is not None else None,
-            r["status"], r.get("restored"),
-            _maybe_bool(feasible),
-            r.get("energy"), r.get("runtime_s"), evals, _ids(r.get("tour")), _ids(r.get("sigma")),
-            (str(r["error"]).splitlines() or [""])[0] if r.get("error") else None,
+            r["status"], r.get("restored"), r.get("feasible"), r.get("energy"),
+            r.get("runtime_s"), r.get("evaluations"), _ids(r.get("tour")), _ids(r.get("sigma")),
+            (error.splitlines() or [""])[0] if error else None,
             r.get("host"), r.get("finished_at"),
         ])  # fmt: skip
     return out
@@ -123,10 +168,10 @@ def history_points(history: Any) -> tuple[list[tuple[int, float | None, int]], l
     return points, [int(g) for g in history.get("generations") or []]
 
 
-def history_rows(frame: Any) -> list[list[Any]]:
+def history_rows(runs: Any) -> list[list[Any]]:
     """One list per history point, in the order of :data:`HISTORY_COLUMNS`."""
     out: list[list[Any]] = []
-    for r in frame.to_dict("records"):
+    for r in plain_rows(runs):
         key = [r["instance"], r["algorithm"], int(r["seed"]), r["params_key"]]
         points, gens = history_points(r.get("history"))
         for k, (e, s, b) in enumerate(points):
@@ -190,7 +235,7 @@ def _ioh_line(e: int, s: float | None, b: float, timed: bool) -> str:
     return f"{line} {float(s or 0.0):.6f}" if timed else line
 
 
-def write_ioh(frame: Any, out_dir: Path) -> tuple[list[Path], int]:
+def write_ioh(runs: Any, out_dir: Path) -> tuple[list[Path], int]:
     """Runs with an evaluation history as IOHprofiler data under ``out_dir``.
 
     Layout (IOHexperimenter's Analyzer): per algorithm a folder ``ALG/`` with
@@ -198,12 +243,13 @@ def write_ioh(frame: Any, out_dir: Path) -> tuple[list[Path], int]:
     ``data_f{fid}_{name}/IOHprofiler_f{fid}_DIM{n}.dat`` per dimension. Maximisation of the
     restored total (``raw_y``); ``seconds`` is a third column when every run in a file recorded
     it. A run's ``best`` is its final plan as re-scored by the core evaluator (``x`` its sigma
-    in area-id order). Returns the files written and the number of runs left out (errors and
-    runs without an evaluation history, e.g. ``greedy`` and ``exact``).
+    in area-id order), its ``evals`` the evaluations it used (the record's ``evaluations``,
+    rounded up; at least its last recorded point). Returns the files written and the number of
+    runs left out (errors and runs without an evaluation history, e.g. ``greedy`` and ``exact``).
     """
     groups: dict[tuple[str, int, str], dict[int, list[dict[str, Any]]]] = {}
     left_out = 0
-    for r in frame.to_dict("records"):
+    for r in plain_rows(runs):
         points, _ = history_points(r.get("history"))
         problem = ioh_problem(r["instance"], r.get("tour"))
         if r["status"] != "ok" or not points or problem is None:
@@ -213,9 +259,12 @@ def write_ioh(frame: Any, out_dir: Path) -> tuple[list[Path], int]:
         final = int(r["restored"]) if _maybe_bool(r.get("feasible")) else 0
         tour, sigma = r.get("tour") or [], r.get("sigma") or []
         x = [int(s) for _, s in sorted(zip(tour, sigma, strict=True))]
+        used = r.get("evaluations")
+        last = max(p[0] for p in points)
+        evals = max(last, math.ceil(used)) if isinstance(used, int | float) else last
         run = {"instance": inst_id, "points": points, "final": final, "x": x,
-               "evals": max(p[0] for p in points), "name": r["instance"]}  # fmt: skip
-        best_e = next((p[0] for p in points if p[2] >= final), run["evals"])
+               "evals": evals, "name": r["instance"]}  # fmt: skip
+        best_e = next((p[0] for p in points if p[2] >= final), last)
         run["best_evals"] = best_e
         groups.setdefault((r["algorithm"], fid, fname), {}).setdefault(dim, []).append(run)
     written: list[Path] = []
@@ -292,17 +341,21 @@ def export(db: Path, out: Path, ioh: bool = True) -> tuple[list[Path], int]:
 
     try:
         with Store(db) as store:
-            frame = store.frame()
+            runs = store.records()  # the values as stored: no pandas NaN in between
     except (sqlite3.DatabaseError, KeyError) as exc:
         raise InputError(f"--db: {db}: not a grassland run store ({exc})") from None
-    out.mkdir(parents=True, exist_ok=True)
-    written = [out / "runs.csv", out / "history.csv"]
-    atomic_write_text(written[0], _csv(RUN_COLUMNS, run_rows(frame)))
-    atomic_write_text(written[1], _csv(HISTORY_COLUMNS, history_rows(frame)))
-    left_out = 0
-    if ioh:
-        files, left_out = write_ioh(frame, out / "ioh")
-        written += files
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        written = [out / "runs.csv", out / "history.csv"]
+        atomic_write_text(written[0], _csv(RUN_COLUMNS, run_rows(runs)))
+        atomic_write_text(written[1], _csv(HISTORY_COLUMNS, history_rows(runs)))
+        left_out = 0
+        if ioh:
+            files, left_out = write_ioh(runs, out / "ioh")
+            written += files
+    except OSError as exc:  # a folder that cannot be made (read-only file system, ...)
+        where = exc.filename or out
+        raise InputError(f"--out: cannot write {where} ({exc.strerror or exc})") from None
     return written, left_out
 
 

@@ -316,3 +316,98 @@ def test_score_counts_the_instances_it_scored(tmp_path, no_figures):
     assert "1 of the instances have a proven optimum" in readme
     gaps = (tmp_path / "out" / "tables" / "gaps.csv").read_text()
     assert "small-s600-n5-i2" not in gaps and "small-s600-n5-i1" in gaps
+
+
+# --- 4. export: the store's values, column by column -------------------------------------------
+
+
+def _mixed_store(tmp_path: Path) -> tuple[Path, list[RunRecord]]:
+    """Ok runs and a failed one: pandas turns the integer columns of such a frame into floats
+    and the missing error texts into NaN."""
+    hist = {"evaluations": [[1, 30], [40, 41], [90, 42]], "seconds": [0.0, 0.5, 1.25],
+            "generations": [30, 41, 42]}  # fmt: skip
+    recs = [
+        _rec(0, instance="small-s600-n5-i1", algorithm="chapbilm", restored=42, energy=1.25e7,
+             evaluations=1234.0, tour=[1, 2, 3, 4, 5], sigma=[15, 1, 10, 15, 1], history=hist,
+             host="h1", finished_at="2026-01-01T00:00:00Z"),
+        _rec(1, instance="small-s600-n5-i1", algorithm="chapbilm", status="error",
+             restored=None, feasible=None, energy=None, runtime_s=None, evaluations=None,
+             tour=None, sigma=None, history=None, stats=None, campaign_seed=None,
+             error="Traceback (most recent call last):\n  boom\nValueError: x"),
+        _rec(2, instance="small-s600-n5-i1", algorithm="chapbilm", restored=41, feasible=True,
+             energy=0.1 + 0.2, evaluations=87.5, runtime_s=2.5, tour=[5, 4, 3, 2, 1],
+             sigma=[1, 15, 10, 1, 14], history={"evaluations": [[1, 20], [60, 41]]}),
+        _rec(3, instance="small-s600-n5-i1", algorithm="greedy", restored=0, feasible=False,
+             evaluations=None, history=None, params=None),
+    ]  # fmt: skip
+    path = tmp_path / "runs.sqlite"
+    with Store(path) as store:
+        for r in recs:
+            store.add(r)
+    return path, recs
+
+
+def _expected(r: RunRecord) -> dict[str, str]:
+    def num(v):
+        return "" if v is None else repr(v) if isinstance(v, float) else str(v)
+
+    return {
+        "instance": r.instance, "algorithm": r.algorithm, "seed": str(r.seed),
+        "params_key": r.params_key, "run": num(r.run), "campaign_seed": num(r.campaign_seed),
+        "params": "" if r.params is None else json.dumps(r.params, sort_keys=True),
+        "status": r.status, "restored": num(r.restored),
+        "feasible": "" if r.feasible is None else "true" if r.feasible else "false",
+        "energy": num(r.energy), "runtime_s": num(r.runtime_s),
+        "evaluations": num(r.evaluations),
+        "tour": " ".join(map(str, r.tour or [])), "sigma": " ".join(map(str, r.sigma or [])),
+        "error": (r.error or "").splitlines()[0] if r.error else "",
+        "host": r.host or "", "finished_at": r.finished_at or "",
+    }  # fmt: skip
+
+
+def test_export_writes_every_column_of_every_row_as_stored(tmp_path):
+    import csv
+
+    from grassland.app import export
+
+    path, recs = _mixed_store(tmp_path)
+    export.export(path, tmp_path / "out")
+    with (tmp_path / "out" / "runs.csv").open(newline="") as fh:
+        got = list(csv.DictReader(fh))
+    assert len(got) == len(recs)
+    for row, rec in zip(got, recs, strict=True):
+        assert row == _expected(rec)
+    assert got[0]["restored"] == "42" and got[0]["evaluations"] == "1234.0"
+    assert got[0]["error"] == "" and got[1]["error"] == "Traceback (most recent call last):"
+    assert got[2]["energy"] == repr(0.1 + 0.2)
+    with Store(path) as store:  # the frame path (pandas in between) gives the same rows
+        assert export.run_rows(store.frame()) == export.run_rows(store.records())
+        assert export.history_rows(store.frame()) == export.history_rows(store.records())
+
+
+def test_export_ioh_evals_are_the_evaluations_used(tmp_path):
+    from grassland.app import export
+
+    path, _ = _mixed_store(tmp_path)
+    export.export(path, tmp_path / "out")
+    meta = json.loads((tmp_path / "out" / "ioh" / "chapbilm" /
+                       "IOHprofiler_f600_grassland_s600.json").read_text())  # fmt: skip
+    runs = meta["scenarios"][0]["runs"]
+    assert [r["evals"] for r in runs] == [1234, 88]  # used (87.5 rounded up), not 90 / 60
+    assert [r["best"]["evals"] for r in runs] == [90, 60]  # when the final value was reached
+    assert [r["best"]["y"] for r in runs] == [42, 41]
+
+
+def test_export_to_a_folder_that_cannot_be_written_is_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    path, _ = _mixed_store(tmp_path)
+
+    def refuse(self, *a, **k):
+        raise OSError(errno.EROFS, "Read-only file system", str(self))
+
+    monkeypatch.setattr(Path, "mkdir", refuse)
+    assert main(["export", "--db", str(path), "--out", str(tmp_path / "ro")]) == 2
+    line = _one_error_line(capsys)
+    assert line == (f"grassland: error: --out: cannot write {tmp_path / 'ro'} "
+                    "(Read-only file system)")  # fmt: skip
