@@ -2,7 +2,7 @@
 
 Runs the core evaluator benchmark, then every ``benchmarks.<part>.run(out_dir, quick)``
 (heuristics, baselines, exact, labelling, time_limits, scale, readings: the paper
-campaign's cost). Timings are wall-clock on a shared
+campaign's cost, startup: the CLI's start-up CPU). Timings are wall-clock on a shared
 machine: compare ratios measured in one run, not absolute numbers across runs.
 
 Usage: ``python -m benchmarks [--out-dir results/bench] [--quick] [--only PART,...]``
@@ -23,7 +23,8 @@ import pandas as pd
 from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.generator import generate
 
-PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits", "scale", "readings")
+PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits", "scale", "readings",
+         "startup")
 
 
 def bench_evaluator(out_dir: Path, quick: bool = False) -> pd.DataFrame:
