@@ -253,6 +253,88 @@ def _wait_exit(proc: subprocess.Popen[bytes], timeout: float | None) -> bool:
             os.close(pidfd)
 
 
+#: The watchdog of one run (``python -I -S -c WATCHDOG FOLDER MARKER``): a process of its own
+#: session that waits on a pipe from the driver. The driver sends the program's pid when it has
+#: started and ``done`` after its own cleanup; end of file without ``done`` means the driver died
+#: (SIGKILL, where no ``finally`` runs): then the watchdog kills the program's group and every
+#: marked process and removes the folder.
+WATCHDOG = r"""
+import os, shutil, signal, sys, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+signal.signal(signal.SIGTERM, signal.SIG_IGN)
+folder, marker = sys.argv[1], sys.argv[2].encode()
+lines = sys.stdin.buffer.read().split()
+if lines[-1:] == [b"done"]:
+    sys.exit(0)
+for pid in lines[:1]:
+    try:
+        os.killpg(int(pid), signal.SIGKILL)
+    except OSError:
+        pass
+for _ in range(50):
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) != os.getpid():
+            try:
+                with open("/proc/" + entry + "/environ", "rb") as fh:
+                    if marker in fh.read().split(b"\0"):
+                        found.append(int(entry))
+            except OSError:
+                pass
+    if not found:
+        break
+    for pid in found:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+    time.sleep(0.002)
+shutil.rmtree(folder, ignore_errors=True)
+"""
+
+
+class _Watchdog:
+    """The run's :data:`WATCHDOG`, or nothing where it cannot start (no ``/proc``)."""
+
+    def __init__(self, folder: str, marker: bytes) -> None:
+        self._fd = -1
+        self._proc: subprocess.Popen[bytes] | None = None
+        if not os.path.isdir("/proc"):
+            return
+        read_fd, self._fd = os.pipe()
+        try:
+            self._proc = subprocess.Popen(
+                [sys.executable, "-I", "-S", "-c", WATCHDOG, folder, marker.decode()],
+                stdin=read_fd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                start_new_session=True, close_fds=True,
+            )  # fmt: skip
+        except (OSError, ValueError):
+            os.close(self._fd)
+            self._fd = -1
+        finally:
+            os.close(read_fd)
+
+    def send(self, text: str) -> None:
+        if self._fd >= 0:
+            with contextlib.suppress(OSError):
+                os.write(self._fd, text.encode() + b"\n")
+
+    def close(self) -> None:
+        """The driver has cleaned up: the watchdog leaves without doing anything."""
+        if self._fd >= 0:
+            self.send("done")
+            with contextlib.suppress(OSError):
+                os.close(self._fd)
+            self._fd = -1
+        if self._proc is not None:  # it leaves at once on "done"
+            try:
+                self._proc.wait(2.0)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+            self._proc = None
+
+
 class _StderrTail:
     """A pipe for the program's stderr, drained by a thread that keeps the last
     :data:`STDERR_TAIL` bytes."""
@@ -419,11 +501,13 @@ def _run(
     the process tree and the temporary folder are gone when this returns or raises."""
     marker_key = MARKER_PREFIX + uuid.uuid4().hex
     marker = f"{marker_key}=1".encode()
+    err = _StderrTail()
     tmp = tempfile.mkdtemp(prefix="grassland-exec-")
     proc: subprocess.Popen[bytes] | None = None
     reaped = False
-    err = _StderrTail()
+    watchdog: _Watchdog | None = None
     try:
+        watchdog = _Watchdog(tmp, marker)
         inst_path = Path(tmp) / "instance.json"  # never named after the instance
         out_path = Path(tmp) / "solution.json"
         inst_path.write_text(dumps_instance(inst), encoding="utf-8")
@@ -450,6 +534,7 @@ def _run(
             )
         except OSError as exc:
             raise ExternalError(f"{argv[0]}: cannot run ({exc.strerror or exc})") from None
+        watchdog.send(str(proc.pid))
         err.start()
         finished = _wait_exit(proc, limit)
         runtime = time.perf_counter() - start
@@ -473,3 +558,5 @@ def _run(
                 proc.wait(1.0)
         err.close()
         _remove(tmp)
+        if watchdog is not None:
+            watchdog.close()

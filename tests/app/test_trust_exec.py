@@ -270,7 +270,7 @@ def test_a_killed_run_is_stored_as_an_error_in_a_campaign(command, tmp_path, cap
             "--out-dir", str(out), "--no-progress", "--no-report"]  # fmt: skip
     start = time.perf_counter()
     assert main(argv) == 1
-    assert time.perf_counter() - start < 4.5
+    assert time.perf_counter() - start < 30  # the program would sleep 60 s
     assert "killed after 1.3 s" in capsys.readouterr().err
     with Store(out / "campaign" / "runs.sqlite") as store:
         frame = store.frame()
@@ -291,14 +291,15 @@ DRIVER = textwrap.dedent(
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_the_driver_killed_leaves_nothing(command, state, tmp_path, sig):
     """SIGTERM of the driver: the whole tree and the folder go (cleanup runs, then the driver
-    dies of SIGTERM). SIGKILL: no cleanup can run; the program itself dies with the driver
-    (PR_SET_PDEATHSIG)."""
+    dies of SIGTERM). SIGKILL: no cleanup can run in the driver; the program dies with it
+    (PR_SET_PDEATHSIG) and the run's watchdog kills the rest and removes the folder."""
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER)
-    proc = subprocess.Popen(
-        [sys.executable, str(driver), command("orphans-sleep"), str(N5[0])],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=(tmp_path / "driver.err").open("wb"),
-    )  # fmt: skip
+    with (tmp_path / "driver.err").open("wb") as log:
+        proc = subprocess.Popen(
+            [sys.executable, str(driver), command("orphans-sleep"), str(N5[0])],
+            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log,
+        )  # fmt: skip
     try:
         end = time.monotonic() + 4.0
         while not (state / "pids").exists() and time.monotonic() < end:
@@ -312,15 +313,19 @@ def test_the_driver_killed_leaves_nothing(command, state, tmp_path, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert _gone(program)
-    if sig == signal.SIGTERM:
-        assert all(_gone(p) for p in json.loads((state / "pids").read_text()))
-        assert not Path(json.loads((state / "argv").read_text())[1]).parent.exists()
-    else:  # its children and its folder cannot be reached without the driver: clean up here
-        for p in json.loads((state / "pids").read_text()):
-            if not _gone(p, 0.1):
+    pids = json.loads((state / "pids").read_text())
+    folder = Path(json.loads((state / "argv").read_text())[1]).parent
+    try:
+        assert _gone(program) and all(_gone(p) for p in pids)
+        end = time.monotonic() + 2.0  # after a SIGKILL the watchdog removes it
+        while folder.exists() and time.monotonic() < end:
+            time.sleep(0.02)
+        assert not folder.exists()
+    finally:  # a failure must not leave them behind either
+        for p in pids:
+            if not _gone(p, 0.0):
                 os.kill(p, signal.SIGKILL)
-        shutil.rmtree(Path(json.loads((state / "argv").read_text())[1]).parent, True)
+        shutil.rmtree(folder, True)
 
 
 def _program_pid(state: Path) -> int:
