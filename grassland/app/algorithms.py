@@ -21,16 +21,24 @@ Whatever an outside function returns is checked here (a plan of the instance: ev
 once, sigma an integer in ``[1, c_i]``) and then re-scored by the core evaluator like any other
 plan; a return that is not a plan raises :class:`PluginError`, which a campaign stores as an error,
 never as a result.
+
+Outside code never runs in the process that re-scores its plans. :meth:`AlgorithmSpec.load` of an
+outside algorithm imports it in a forked child (:func:`grassland.app.runner.probe`), which reports
+whether it loads and which contract it follows, and returns a solver that imports the plugin only
+when called; :func:`grassland.app.runner.run` calls it in a fresh supervised child per run. Only a
+process marked by :func:`enter_run_process` (a run's child) imports outside code as it loads it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib
 import importlib.util
 import inspect
 import json
 import math
+import os
 import re
 import sys
 import time
@@ -85,13 +93,127 @@ class AlgorithmSpec:
     preset: Mapping[str, Any] = field(default_factory=dict)
     contract: str = "rich"
     search_path: str | None = None
+    #: where an entry point comes from: ``"distribution version"`` (part of the run key)
+    origin: str | None = None
 
     def load(self) -> Solver:
+        """The solver. An outside algorithm is imported here only in a run's child
+        (:func:`enter_run_process`); elsewhere it is checked in a forked child
+        (:func:`inspect_outside`, which raises :class:`PluginError`) and the solver returned
+        imports it when called."""
+        if self.kind == "outside" and not _RUN_PROCESS:
+            inspect_outside(self)
+            return _deferred(self)
         func = _import_target(self)
         if self.contract == "rich":
             return func
         contract = contract_of(func) if self.contract == "auto" else self.contract
         return _checked(func, self.name, contract)
+
+
+#: True in a run's child (:func:`enter_run_process`): outside algorithms are imported as loaded.
+_RUN_PROCESS = False
+#: What :func:`inspect_outside` learnt per outside target: contract and module file.
+_INSPECTED: dict[tuple[str, str | None], dict[str, Any]] = {}
+
+
+def enter_run_process() -> None:
+    """Mark this process as a run's child: outside algorithms are imported here when loaded."""
+    global _RUN_PROCESS
+    _RUN_PROCESS = True
+
+
+def inspect_here(spec: AlgorithmSpec) -> dict[str, Any]:
+    """Import ``spec`` in this process and say what it is: ``{"contract", "file"}`` (the
+    function's module file, or ``None``). Runs in a child (:func:`grassland.app.runner.probe`)."""
+    func = _import_target(spec)
+    contract = contract_of(func) if spec.contract == "auto" else spec.contract
+    module = sys.modules.get(getattr(func, "__module__", None) or "")
+    file = getattr(module, "__file__", None)
+    return {"contract": contract, "file": None if file is None else str(Path(file).resolve())}
+
+
+def inspect_outside(spec: AlgorithmSpec) -> dict[str, Any]:
+    """:func:`inspect_here` done in a forked child (once per target and process), so that this
+    process never imports the plugin; where ``fork`` is missing, here."""
+    key = (spec.target, spec.search_path)
+    if key not in _INSPECTED:
+        if hasattr(os, "fork"):
+            from grassland.app import runner
+
+            _INSPECTED[key] = runner.probe(spec)
+        else:  # pragma: no cover - no fork: the plugin is imported here
+            _INSPECTED[key] = inspect_here(spec)
+    return _INSPECTED[key]
+
+
+def _deferred(spec: AlgorithmSpec) -> Solver:
+    """A solver that imports the outside algorithm when called (in the process that runs it)."""
+
+    def solver(inst: Instance, *, seed: int, time_limit: float | None, **params: Any) -> Result:
+        func = _import_target(spec)
+        contract = contract_of(func) if spec.contract == "auto" else spec.contract
+        return _checked(func, spec.name, contract)(
+            inst, seed=seed, time_limit=time_limit, **params
+        )
+
+    solver.__name__ = "outside_deferred"
+    return solver
+
+
+def run_source(spec: AlgorithmSpec) -> dict[str, Any] | None:
+    """What, besides its parameters, defines a run of ``spec``: ``None`` for the built-ins (their
+    run keys stay as they are); for an ``exec:`` program the command (and the sha256 of each
+    file it names, such as its script); for a ``.py`` file or a module the target and the
+    sha256 of the file; for an entry point its distribution and version. Part of a campaign's
+    run key: a changed plugin is a new run."""
+    if spec.kind == "external":
+        command = str(spec.preset.get("command", ""))
+        out: dict[str, Any] = {"command": command}
+        files = {}
+        try:
+            import shlex
+
+            words = shlex.split(command)
+        except ValueError:
+            words = []
+        for i, word in enumerate(words):  # its script, or the program itself when a path
+            program = i == 0 and "/" in word and not Path(word).name.startswith("python")
+            if "{" in word or not (word.endswith(".py") or program):
+                continue
+            digest = _sha256(Path(word))
+            if digest is not None:
+                files[word] = digest
+        if files:
+            out["files"] = files
+        return out
+    if spec.kind != "outside":
+        return None
+    out = {"target": spec.target}
+    if spec.origin is not None:
+        out["distribution"] = spec.origin
+        return out
+    module = spec.target.rpartition(":")[0]
+    if module.lower().endswith(".py"):
+        file: str | None = module
+    else:
+        file = _INSPECTED.get((spec.target, spec.search_path), {}).get("file")
+        if file is None:
+            with contextlib.suppress(InputError):
+                file = inspect_outside(spec).get("file")
+    digest = None if file is None else _sha256(Path(file))
+    if digest is not None:
+        out["sha256"] = digest
+    return out
+
+
+def _sha256(path: Path) -> str | None:
+    try:
+        if not path.is_file():
+            return None
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError:
+        return None
 
 
 REGISTRY: dict[str, AlgorithmSpec] = {}
@@ -244,6 +366,18 @@ def _import_target(spec: AlgorithmSpec) -> Callable[..., Any]:
         raise PluginError(
             f"algorithm {spec.name!r}: {exc.filename}:{exc.lineno}: {exc.msg}"
         ) from None
+    except SystemExit as exc:
+        if spec.kind != "outside":
+            raise
+        raise PluginError(
+            f"algorithm {spec.name!r}: cannot load {spec.target} (importing it called "
+            f"sys.exit({exc.code!r}))"
+        ) from None
+    except Exception as exc:
+        if spec.kind != "outside":
+            raise
+        raise PluginError(f"algorithm {spec.name!r}: cannot load {spec.target} "
+                          f"({type(exc).__name__}: {exc})") from None  # fmt: skip
     if not callable(func):
         raise PluginError(f"algorithm {spec.name!r}: {spec.target} is not a function")
     return func  # type: ignore[no-any-return]
@@ -313,6 +447,10 @@ def _checked(func: Callable[..., Any], name: str, contract: str) -> Solver:
             raise  # out of memory is the run's memory stop, not a broken plugin
         except Exception as exc:
             raise PluginError(f"algorithm {name!r} raised {type(exc).__name__}: {exc}") from exc
+        except SystemExit as exc:  # (KeyboardInterrupt passes: in this process it is Ctrl-C)
+            raise PluginError(
+                f"algorithm {name!r} called sys.exit({exc.code!r}); an algorithm must return"
+            ) from None
         if contract == "simple":
             return result_from_dict(inst, out, f"algorithm {name!r} returned")
         return checked_result(inst, out, f"algorithm {name!r} returned")
@@ -322,7 +460,15 @@ def _checked(func: Callable[..., Any], name: str, contract: str) -> Solver:
 
 
 def _plan(inst: Instance, tour_ids: Any, sigma: Any, source: str) -> Result:
-    """The plan (area ids, sigma) as a :class:`Result`, checked by the solution-file reader."""
+    """The plan (area ids, sigma) as a :class:`Result`, checked by the solution-file reader.
+    A plan longer than the instance has areas is refused first, at once (checking ten million
+    ids would take a minute, counted against the run's time limit)."""
+    areas = len(inst.areas)
+    for key, value in (("tour", tour_ids), ("sigma", sigma)):
+        size = len(value) if isinstance(value, list | tuple | np.ndarray) else None
+        if size is not None and size > areas:
+            raise PluginError(f"{source} a {key} of {size} entries; the instance has "
+                              f"{areas} area(s)")  # fmt: skip
     try:
         text = json.dumps({"format": SOLUTION_FORMAT, "instance": inst.name,
                            "tour": tour_ids, "sigma": sigma}, default=json_default)  # fmt: skip
@@ -410,7 +556,25 @@ def result_from_dict(inst: Instance, out: Any, source: str) -> Result:
     result.history = history_from(out.get("history"), source)
     result.stats = {str(k): v for k, v in out.items()
                     if k not in _RESERVED and _is_json_scalar(v)}  # fmt: skip
+    _check_counts(result.stats, source)
     return result
+
+
+#: Statistics with a meaning in the run record: whole numbers >= 0 (or absent).
+_COUNTS = ("evaluations",)
+
+
+def _check_counts(stats: Mapping[str, Any], source: str) -> None:
+    """``evaluations`` (the budget unit the tables read) must be a whole number >= 0: anything
+    else is a contract error, said in one line, rather than a plan lost later in the store."""
+    for key in _COUNTS:
+        if key not in stats or stats[key] is None:
+            continue
+        v = stats[key]
+        ok = (not isinstance(v, bool) and isinstance(v, int | float | np.integer | np.floating)
+              and math.isfinite(float(v)) and float(v) == int(v) and v >= 0)  # fmt: skip
+        if not ok:
+            raise PluginError(f"{source} {key} = {v!r}; expected a whole number >= 0"[:300])
 
 
 def checked_result(inst: Instance, out: Any, source: str) -> Result:
@@ -421,6 +585,9 @@ def checked_result(inst: Instance, out: Any, source: str) -> Result:
         return Result(tour=None, sigma=None, runtime_s=out.runtime_s, history=out.history,
                       stats=dict(out.stats))  # fmt: skip
     tour = np.asarray(out.tour)
+    if max(tour.size, np.size(out.sigma)) > len(inst.areas):
+        raise PluginError(f"{source} a plan of {max(tour.size, np.size(out.sigma))} entries; "
+                          f"the instance has {len(inst.areas)} area(s)")  # fmt: skip
     if (
         tour.ndim != 1
         or not np.issubdtype(tour.dtype, np.integer)
@@ -431,6 +598,7 @@ def checked_result(inst: Instance, out: Any, source: str) -> Result:
     checked = _plan(inst, inst.tour_to_ids(tour), sigma, source)
     checked.runtime_s, checked.history = out.runtime_s, out.history
     checked.stats = {k: v for k, v in out.stats.items() if k not in _RESERVED}
+    _check_counts(checked.stats, source)
     return checked
 
 
@@ -457,7 +625,9 @@ def discover_entry_points(group: str = ENTRY_POINT_GROUP) -> list[str]:
         return found
     for ep in eps:
         dist = getattr(getattr(ep, "dist", None), "name", None) or "an installed package"
-        spec = AlgorithmSpec(ep.name, "outside", ep.value, f"from {dist}", contract="auto")
+        version = getattr(getattr(ep, "dist", None), "version", None)
+        spec = AlgorithmSpec(ep.name, "outside", ep.value, f"from {dist}", contract="auto",
+                             origin=f"{dist} {version}")  # fmt: skip
         if ep.name in REGISTRY:
             if REGISTRY[ep.name] != spec:
                 print(f"grassland: warning: {dist} declares algorithm {ep.name!r}, which is "

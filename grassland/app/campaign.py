@@ -8,7 +8,12 @@ instances or algorithms are in the campaign. Tasks run in parallel over local co
 the driver writes each finished run as one row of the SQLite store (:mod:`grassland.app.store`) the
 moment it arrives, so a campaign killed at any moment and started again skips what is done.
 A run that raises is stored with its traceback, not dropped. Every plan is re-scored by the core
-evaluator (:func:`grassland.core.solution.build_solution`) before it is stored.
+evaluator (:func:`grassland.core.solution.build_solution`) before it is stored; in a campaign
+with outside algorithms the driver, which never imports them, re-scores every row again as it
+arrives (:func:`rescore_row`), so a plugin that forged the evaluator of a worker changes nothing.
+The run key of an outside algorithm includes what defines it (:func:`algorithms.run_source`:
+the ``exec:`` command, the file's sha256, the entry point's version); the built-ins' keys are
+their parameters and time limit alone.
 
 Each run goes through :func:`grassland.app.runner.run` (a child process with the memory limit and
 the hard stop; Ctrl-C stops the campaign at once, every stored row complete). Local worker
@@ -73,6 +78,9 @@ class Task:
     isolate: bool = field(default=True, compare=False)
     #: the driver's process id: a worker process (another pid) dies with its driver
     driver_pid: int = field(default_factory=os.getpid, compare=False)
+    #: what defines an outside algorithm besides its parameters (:func:`algorithms.run_source`);
+    #: ``None`` for the built-ins
+    source: Mapping[str, Any] | None = None
 
     @property
     def algorithm(self) -> str:
@@ -80,8 +88,12 @@ class Task:
 
     @property
     def params_record(self) -> dict[str, Any]:
-        """What identifies the setting of a run: the parameters and the time limit."""
-        return {**dict(self.params), "time_limit": self.time_limit}
+        """What identifies the setting of a run: the parameters and the time limit (and, for an
+        outside algorithm, its source: a changed command, file or version is a new run)."""
+        record = {**dict(self.params), "time_limit": self.time_limit}
+        if self.source is not None:
+            record["algorithm_source"] = dict(self.source)
+        return record
 
     @property
     def key(self) -> tuple[str, str, int, str]:
@@ -111,6 +123,7 @@ def plan_tasks(
     if runs < 1:
         raise InputError(f"--runs: must be >= 1, got {runs}")
     params = params or {}
+    sources = {spec.name: algorithms.run_source(spec) for spec in specs}
     tasks = []
     for inst in instances:
         text = dumps_instance(inst)
@@ -119,7 +132,8 @@ def plan_tasks(
             for spec in specs:
                 tasks.append(
                     Task(inst.name, text, spec, seed, r, campaign_seed,
-                         dict(params.get(spec.name, {})), time_limit, memory_limit)
+                         dict(params.get(spec.name, {})), time_limit, memory_limit,
+                         source=sources[spec.name])
                 )  # fmt: skip
     return tasks
 
@@ -162,7 +176,8 @@ def execute(task: Task) -> RunRecord:
     }  # fmt: skip
     try:
         if algorithm not in algorithms.REGISTRY:  # a plugin known to the driver only
-            task.spec.load()  # importing its module may register it
+            if task.spec.kind != "outside":  # (outside code is imported only in a run's child)
+                task.spec.load()  # importing its module may register it
             if algorithm not in algorithms.REGISTRY:
                 algorithms.register(task.spec)
         inst = parse_instance(task.instance_json, inst_name)
@@ -295,6 +310,8 @@ def _drive(
         rows = _joblib(todo, jobs)
     else:
         rows = _serial(todo)
+    if any(t.spec.kind == "outside" for t in todo):  # their workers may have run plugin code
+        rows = _rescored(rows, todo)
     from tqdm import tqdm
 
     with tqdm(
@@ -314,6 +331,85 @@ def _drive(
                 on_row(row)
 
 
+def _rescored(rows: Iterable[RunRecord], tasks: Sequence[Task]) -> Iterator[RunRecord]:
+    """Each row re-scored here, in the driver (which never imports outside code)."""
+    texts = {t.instance: t.instance_json for t in tasks}
+    parsed: dict[str, Instance] = {}
+    for row in rows:
+        if row.instance not in parsed and row.instance in texts:
+            parsed[row.instance] = parse_instance(texts[row.instance], row.instance)
+        inst = parsed.get(row.instance)
+        yield row if inst is None else rescore_row(row, inst)
+
+
+def rescore_row(row: RunRecord, inst: Instance) -> RunRecord:
+    """``row`` with ``restored``, ``feasible``, ``energy`` and the violations the evaluator
+    gives its plan here (:func:`grassland.core.solution.rescore`); a plan that is no plan of
+    ``inst`` makes the row an error. Rows without a plan are returned as they are."""
+    if row.status != "ok" or not row.tour:
+        return row
+    from grassland.core.solution import rescore
+
+    try:
+        tour = inst.tour_from_ids([int(i) for i in row.tour])
+        sigma = np.asarray([int(s) for s in row.sigma or []], dtype=np.int64)
+        ev = rescore(inst, tour, sigma)
+    except Exception as exc:  # noqa: BLE001 - a row whose plan cannot even be scored
+        return row.replace(status="error", restored=None, feasible=None, energy=None,
+                           error=f"PluginError: the stored plan is no plan of {inst.name} "
+                           f"({type(exc).__name__}: {exc})")  # fmt: skip
+    stats = {k: v for k, v in (row.stats or {}).items() if k != "violations"}
+    if not ev.feasible:
+        stats["violations"] = list(ev.violations)
+    if (row.restored, row.feasible, row.energy, row.stats or {}) == (
+        ev.restored, ev.feasible, float(ev.total), stats
+    ):
+        return row
+    return row.replace(restored=ev.restored, feasible=ev.feasible, energy=float(ev.total),
+                       stats=stats)  # fmt: skip
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity), else ``os.cpu_count()``."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def cap_jobs(requested: int | None, memory_text: Any) -> tuple[int, int, str | None]:
+    """The local worker count, the memory limit per run and, when the count was capped, one
+    line saying why. ``--jobs`` is capped by the usable cores and by the memory: the runs at
+    once may claim at most the default share of physical memory between them (with an explicit
+    ``--memory-limit M``, the physical memory: at most ``memory // M`` runs)."""
+    cores = usable_cores()
+    jobs = min(requested or cores, cores)
+    reasons = [f"{cores} usable core(s)"] if requested is not None and requested > cores else []
+    unlimited = str(memory_text).strip().lower() in ("none", "off", "unlimited")
+    if memory_text is None:
+        # the default is shared by the runs at once: with --jobs 2 on 24 GB, 75 % each would
+        # let two runs claim 36 GB between them (the kernel's OOM killer, not a clean status)
+        total = validate.default_memory_limit()
+        fit = max(1, total // validate.MIN_MEMORY)
+        if jobs > fit:
+            jobs = fit
+            reasons.append(f"{total / 2**30:.1f} GB of memory for runs of at least "
+                           f"{validate.MIN_MEMORY // 2**20} MB")  # fmt: skip
+        memory = max(total // jobs, validate.MIN_MEMORY)
+    else:
+        memory = validate.memory_limit(memory_text)
+        physical = validate.physical_memory()
+        if physical and not unlimited:
+            fit = max(1, physical // memory)
+            if jobs > fit:
+                jobs = fit
+                reasons.append(f"{physical / 2**30:.1f} GB of memory for runs of "
+                               f"{memory / 2**30:.2g} GB (--memory-limit)")  # fmt: skip
+    if requested is not None and jobs < requested:
+        return jobs, memory, f"--jobs {requested} capped at {jobs}: {' and '.join(reasons)}"
+    return jobs, memory, None
+
+
 # --- the command ------------------------------------------------------------------------------
 
 
@@ -331,15 +427,20 @@ def _instance_order(path: Path) -> tuple[Any, ...]:
     return (path.stem.split("-")[0], *nums)
 
 
-def default_algorithms() -> list[str]:
-    """Every registered non-exact algorithm that this build can load."""
+def default_algorithms(warn: bool = True) -> list[str]:
+    """Every registered non-exact algorithm that this build can load. An installed plugin
+    that does not load (any exception at its import, ``sys.exit``, a crash: it is imported in
+    a child) is skipped with one warning line that says why."""
     out = []
     for name, spec in algorithms.REGISTRY.items():
         if spec.kind == "exact":
             continue
         try:
             spec.load()
-        except InputError:
+        except InputError as exc:
+            if spec.kind == "outside" and warn:
+                print(f"grassland: warning: plugin {name!r} ({spec.description}) skipped: "
+                      f"{' '.join(str(exc).split())}"[:500], file=sys.stderr)  # fmt: skip
             continue
         out.append(name)
     return out
@@ -432,9 +533,10 @@ def _names(args: argparse.Namespace) -> list[str]:
     quiet = getattr(args, "quiet", False)
     names: list[str] = []
     if args.algorithms is None and not args.external:
-        names = default_algorithms()
-        skipped = [
-            n for n, s in algorithms.REGISTRY.items() if s.kind != "exact" and n not in names
+        names = default_algorithms(warn=not quiet)
+        skipped = [  # (outside ones said why in their own line)
+            n for n, s in algorithms.REGISTRY.items()
+            if s.kind not in ("exact", "outside") and n not in names
         ]
         if skipped and not quiet:
             print(f"not available in this build, skipped: {', '.join(skipped)}", file=sys.stderr)
@@ -476,14 +578,15 @@ def command(args: argparse.Namespace) -> int:
     validate.count(args.runs, "--runs", 1, validate.MAX_RUNS)
     campaign_seed = validate.seed(args.seed)
     limit = validate.time_limit(args.time_limit)
-    # the default is shared by the runs that happen at once: with --jobs 2 on 24 GB, 75 % each
-    # would let two runs claim 36 GB between them (the kernel's OOM killer, not a clean status)
-    at_once = max(1, min(args.jobs or os.cpu_count() or 1, validate.MAX_JOBS))
-    memory = (
-        max(validate.default_memory_limit() // at_once, validate.MIN_MEMORY)
-        if args.memory_limit is None
-        else validate.memory_limit(args.memory_limit)
-    )
+    if args.scheduler is None:
+        jobs, memory, capped = cap_jobs(args.jobs, args.memory_limit)
+    else:  # the cluster's workers are its own: nothing to cap here
+        jobs, capped = args.jobs or usable_cores(), None
+        memory = (
+            max(validate.default_memory_limit() // jobs, validate.MIN_MEMORY)
+            if args.memory_limit is None
+            else validate.memory_limit(args.memory_limit)
+        )
     params = parse_params(args.param, names)
     if args.max_evaluations is not None:  # a parameter like any other: checked with the rest
         validate.count(args.max_evaluations, "--max-evaluations", 1, validate.MAX_INT_PARAM)
@@ -506,7 +609,8 @@ def command(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         tasks = [replace(t, isolate=False) for t in tasks]
-    jobs = args.jobs or os.cpu_count() or 1
+    if capped is not None and not quiet:
+        print(f"grassland: {capped}", file=sys.stderr)
     where = f"Dask at {args.scheduler}" if args.scheduler else f"{jobs} local process(es)"
     start = time.perf_counter()
     with Store(db) as store:  # checked on open: a damaged store is refused before anything runs

@@ -51,6 +51,7 @@ from grassland.core.instance import Instance, dumps_instance, parse_instance
 from grassland.core.result import Result
 
 _PR_SET_PDEATHSIG = 1
+_PR_SET_CHILD_SUBREAPER = 36
 _HEADER = struct.Struct("!Q")
 
 
@@ -78,18 +79,79 @@ def isolation_available() -> bool:
     return hasattr(os, "fork") and os.environ.get("GRASSLAND_ISOLATION", "1") != "0"
 
 
-def die_with_parent() -> None:
-    """Ask Linux to SIGKILL this process when its parent dies (no-op elsewhere)."""
+def die_with_parent(sig: int = signal.SIGKILL) -> None:
+    """Ask Linux to send ``sig`` (SIGKILL) to this process when its parent dies (no-op
+    elsewhere)."""
     if not sys.platform.startswith("linux"):
         return
     parent = os.getppid()
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
     except (OSError, AttributeError):
         return
     if os.getppid() != parent:  # the parent died before the request: follow it now
         os._exit(1)
+
+
+def _become_subreaper() -> bool:
+    """Make orphaned descendants of this process its children (Linux), so that none escapes
+    the tree: a plugin's double-forked daemon in a new session still comes back here."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return int(libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def descendants(root: int) -> list[int]:
+    """Every live process below ``root`` (read from ``/proc``; empty where there is none)."""
+    children: dict[int, list[int]] = {}
+    try:
+        entries = os.listdir("/proc")
+    except OSError:
+        return []
+    for entry in entries:
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/stat", "rb") as fh:
+                fields = fh.read().rsplit(b")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if fields[0] in (b"Z", b"X"):  # dead, waiting to be reaped: nothing runs there
+            continue
+        children.setdefault(int(fields[1]), []).append(int(entry))
+    out: list[int] = []
+    stack = [root]
+    while stack:
+        for child in children.get(stack.pop(), []):
+            out.append(child)
+            stack.append(child)
+    return out
+
+
+def _kill_descendants() -> None:
+    """SIGKILL every process below this one and reap them, until none is left (a subreaper
+    gets the orphans of each killed process back as its children, so the loop converges)."""
+    me = os.getpid()
+    for _ in range(1000):
+        tree = descendants(me)
+        for pid in tree:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+        while True:  # reap what has died
+            try:
+                pid, _ = os.waitpid(-1, os.WNOHANG)
+            except ChildProcessError:
+                break
+            if pid == 0:
+                break
+        if not tree:
+            return
+        time.sleep(0.001)
 
 
 def _address_space() -> int:
@@ -210,9 +272,18 @@ def _write_frame(fd: int, data: bytes) -> None:
         view = view[os.write(fd, view) :]
 
 
+def _exit_message(spec: AlgorithmSpec, exc: BaseException) -> str:
+    """What a ``SystemExit`` or ``KeyboardInterrupt`` raised by an algorithm means, in one line."""
+    if isinstance(exc, SystemExit):
+        return f"algorithm {spec.name!r} called sys.exit({exc.code!r}); an algorithm must return"
+    return f"algorithm {spec.name!r} raised {type(exc).__name__} (nobody pressed Ctrl-C)"
+
+
 def _serve_one(
     request: tuple[Any, ...], memory_limit: int | None, result_fd: int | None = None
 ) -> tuple[str, Any]:
+    if request[0] == "probe":
+        return _serve_probe(request[1])
     spec, text, seed, time_limit, params = request
     sink = None if result_fd is None else _publisher(result_fd)
     try:
@@ -237,6 +308,23 @@ def _serve_one(
         return "memory_limit", _memory_message(memory_limit, exc)
     except Exception as exc:  # noqa: BLE001 - the parent reports it
         return "error", (f"{type(exc).__name__}: {exc}", traceback.format_exc())
+    except (SystemExit, KeyboardInterrupt) as exc:  # SIGINT is ignored here: the algorithm's own
+        return "error", (_exit_message(spec, exc), traceback.format_exc())
+
+
+def _serve_probe(spec: AlgorithmSpec) -> tuple[str, Any]:
+    """Import an outside algorithm here, in a child, and say what the parent needs to know
+    (its contract and its module's file), so that the parent never runs the plugin's code."""
+    try:
+        return "ok", algorithms.inspect_here(spec)
+    except InputError as exc:
+        return "input_error", InputError(str(exc))
+    except BaseException as exc:  # noqa: BLE001 - whatever the import did, said in one line
+        what = (_exit_message(spec, exc) if isinstance(exc, SystemExit | KeyboardInterrupt)
+                else f"{type(exc).__name__}: {exc}")  # fmt: skip
+        return "input_error", algorithms.PluginError(
+            f"algorithm {spec.name!r}: cannot load {spec.target} ({what})"
+        )
 
 
 def _publisher(result_fd: int) -> Any:
@@ -265,6 +353,7 @@ def _child_loop(task_fd: int, result_fd: int, memory_limit: int | None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and kills us
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         die_with_parent()
+        algorithms.enter_run_process()  # outside algorithms are imported here, for real
         _limit_memory(memory_limit)
         while True:
             head = _read_exact(task_fd, _HEADER.size)
@@ -280,14 +369,58 @@ def _child_loop(task_fd: int, result_fd: int, memory_limit: int | None) -> None:
         os._exit(code)
 
 
+class _Stop(Exception):  # noqa: N818 - a signal, not an error
+    pass
+
+
+def _on_stop(signum: int, frame: object) -> None:
+    raise _Stop
+
+
+def _supervise(task_fd: int, result_fd: int, memory_limit: int | None) -> None:
+    """The supervisor of an outside algorithm's run: it forks the worker that serves the
+    requests (and runs the plugin), is the subreaper of everything the plugin starts, and when
+    the worker ends, or the parent asks (SIGTERM) or dies, kills the whole tree below it, then
+    exits with the worker's status (``128 + signal`` when a signal killed it). It never runs
+    the plugin's code."""
+    code = 70
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, _on_stop)
+        die_with_parent(signal.SIGTERM)  # a killed driver: clean up the tree, then go
+        _become_subreaper()
+        worker = os.fork()
+        if worker == 0:  # pragma: no cover - the worker never returns
+            _child_loop(task_fd, result_fd, memory_limit)
+        os.close(task_fd)
+        os.close(result_fd)
+        try:
+            _, status = os.waitpid(worker, 0)
+            code = (128 + os.WTERMSIG(status) if os.WIFSIGNALED(status)
+                    else os.WEXITSTATUS(status))  # fmt: skip
+        except _Stop:
+            code = 128 + signal.SIGTERM
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # the cleanup is not interrupted
+        _kill_descendants()
+    except BaseException:  # noqa: BLE001 - never return into the parent's code
+        with contextlib.suppress(BaseException):
+            _kill_descendants()
+    finally:
+        os._exit(code)
+
+
 # --- the parent -----------------------------------------------------------------------------
 
 
 class Guard:
-    """A forked child that runs algorithms for this process (see the module docstring)."""
+    """A forked child that runs algorithms for this process (see the module docstring).
 
-    def __init__(self, memory_limit: int | None) -> None:
+    ``supervised`` (outside algorithms): the child is a supervisor that forks the worker and
+    kills every process the run started when the run ends; :meth:`close` waits for that."""
+
+    def __init__(self, memory_limit: int | None, supervised: bool = False) -> None:
         self.memory_limit = memory_limit
+        self.supervised = supervised
         self.fingerprint = _fingerprint()
         sys.stdout.flush()
         sys.stderr.flush()
@@ -297,6 +430,8 @@ class Guard:
         if pid == 0:  # pragma: no cover - the child never returns
             os.close(task_w)
             os.close(result_r)
+            if supervised:
+                _supervise(task_r, result_w, memory_limit)
             _child_loop(task_r, result_w, memory_limit)
         os.close(task_r)
         os.close(result_w)
@@ -313,6 +448,11 @@ class Guard:
         for fd in (self._task_w, self._result_r):
             with contextlib.suppress(OSError):
                 os.close(fd)
+        if self.supervised:  # the supervisor kills the tree; wait (briefly) until it has
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGTERM)
+            if _wait_for(self.pid, 5.0):
+                return
         with contextlib.suppress(ProcessLookupError):
             os.kill(self.pid, signal.SIGKILL)
         threading.Thread(target=_reap, args=(self.pid,), daemon=True).start()
@@ -328,11 +468,40 @@ class Guard:
             _, status = os.waitpid(self.pid, 0)
         except ChildProcessError:
             return RunFailed("crashed", "the run's process disappeared")
-        if os.WIFSIGNALED(status):
-            sig = os.WTERMSIG(status)
+        sig = os.WTERMSIG(status) if os.WIFSIGNALED(status) else None
+        code = None if sig is not None else os.WEXITSTATUS(status)
+        if self.supervised and code is not None and code > 128:  # the worker's signal
+            sig, code = code - 128, None
+        if sig is not None:
             why = " (perhaps the system ran out of memory)" if sig == signal.SIGKILL else ""
-            return RunFailed("crashed", f"the run died with signal {signal.Signals(sig).name}{why}")
-        return RunFailed("crashed", f"the run exited with status {os.WEXITSTATUS(status)}")
+            with contextlib.suppress(ValueError):
+                sig = signal.Signals(sig).name  # type: ignore[assignment]
+            return RunFailed("crashed", f"the run died with signal {sig}{why}")
+        return RunFailed(
+            "crashed", f"the run's process exited with status {code} without answering "
+            "(os._exit, or a library that ended the process)"
+        )  # fmt: skip
+
+    def probe(self, spec: AlgorithmSpec) -> dict[str, Any]:
+        """Import ``spec`` in the child and return what :func:`algorithms.inspect_here` says."""
+        try:
+            _write_message(self._task_w, ("probe", spec))
+        except OSError:
+            raise self._death() from None
+        try:
+            head = _read_exact(self._result_r, _HEADER.size)
+            body = None if head is None else _read_exact(self._result_r, _HEADER.unpack(head)[0])
+        except BaseException:
+            self.close()
+            raise
+        if body is None:
+            raise self._death()
+        kind, payload = pickle.loads(body)
+        if kind == "ok":
+            return payload  # type: ignore[no-any-return]
+        if kind == "input_error":
+            raise payload
+        raise RunFailed("error", str(payload))
 
     def run(
         self,
@@ -392,6 +561,39 @@ class Guard:
 def _reap(pid: int) -> None:
     with contextlib.suppress(ChildProcessError):
         os.waitpid(pid, 0)
+
+
+def _wait_for(pid: int, timeout: float) -> bool:
+    """Reap child ``pid``, waiting at most ``timeout`` seconds; True once it is gone."""
+    deadline = time.monotonic() + timeout
+    delay = 0.0005
+    while True:
+        try:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            return True
+        if done:
+            return True
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(delay)
+        delay = min(2 * delay, 0.02)
+
+
+def probe(spec: AlgorithmSpec) -> dict[str, Any]:
+    """Import the outside algorithm ``spec`` in a supervised child (never here) and return its
+    contract and module file; a target that fails to import raises :class:`PluginError` with
+    the cause (an exception, ``sys.exit``, a crash). Every process the import started is
+    killed with the child."""
+    guard = Guard(None, supervised=True)
+    try:
+        return guard.probe(spec)
+    except RunFailed as exc:
+        raise algorithms.PluginError(
+            f"algorithm {spec.name!r}: cannot load {spec.target} ({exc.message})"
+        ) from None
+    finally:
+        guard.close()
 
 
 def _fingerprint() -> tuple[Any, ...]:
@@ -520,9 +722,15 @@ def run(
     if isolate is None:
         isolate = isolation_available()
     spec = algorithms.get(name)
+    outside = spec.kind == "outside"
     # exec: programs run in a process of their own, with their own limit (T + grace) and
     # cleanup (grassland.app.external); a guard's hard stop would kill them first, unclean
     if not isolate or spec.kind == "external":
+        if outside:  # its code runs in this process: plans are re-scored in a clean one
+            from grassland.core import solution
+
+            solution.distrust_this_process()
+            algorithms.enter_run_process()
         try:
             return _in_process(name, inst, seed, time_limit, params, memory_limit)
         except (InputError, RunFailed):
@@ -530,6 +738,12 @@ def run(
         except Exception as exc:  # noqa: BLE001
             message = f"{type(exc).__name__}: {exc}"
             raise RunFailed("error", message, traceback.format_exc()) from exc
+    if outside:  # a fresh supervised child per run: nothing it does outlives the run
+        guard = Guard(memory_limit, supervised=True)
+        try:
+            return guard.run(spec, inst, seed, time_limit, params)
+        finally:
+            guard.close()
     spec.load()  # import the solver before forking: the child starts with it loaded
     warm_up(name)
     if persistent:

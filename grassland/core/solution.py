@@ -2,12 +2,20 @@
 
 Every solution written goes through :func:`build_solution`, which re-scores the plan with the core
 evaluator: a plan that fails it is written with ``"feasible": false`` and its violations.
+
+Re-scoring happens where no outside code ran. The application runs outside algorithms in child
+processes, so the process that re-scores never imported them; when it had to run one here (no
+``fork``, or ``GRASSLAND_ISOLATION=0``), it calls :func:`distrust_this_process` and from then on
+:func:`rescore` evaluates every plan in a fresh interpreter (``python -m grassland.core.solution``),
+where a plugin that replaced :func:`evaluate` at import changes nothing.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -15,11 +23,58 @@ import numpy as np
 
 from grassland.core.errors import InputError
 from grassland.core.evaluator import Evaluation, evaluate
-from grassland.core.instance import MAX_FILE_BYTES, Instance, show
+from grassland.core.instance import MAX_FILE_BYTES, Instance, dumps_instance, parse_instance, show
 from grassland.core.io import atomic_write_text, json_default, loads_strict, read_text
 from grassland.core.result import Result
 
 FORMAT = "grassland-solution/1"
+
+#: False once outside code has run in this process (:func:`distrust_this_process`).
+_TRUSTED = True
+
+
+def distrust_this_process() -> None:
+    """Outside code runs (or ran) in this process: re-score every plan in a clean one."""
+    global _TRUSTED
+    _TRUSTED = False
+
+
+def process_trusted() -> bool:
+    return _TRUSTED
+
+
+def rescore(inst: Instance, tour: np.ndarray, sigma: np.ndarray) -> Evaluation:
+    """:func:`evaluate`, here while no outside code ran in this process, else in a fresh
+    interpreter that never imported it."""
+    if _TRUSTED:
+        return evaluate(inst, tour, sigma)
+    return evaluate_clean(inst, tour, sigma)
+
+
+def evaluate_clean(inst: Instance, tour: np.ndarray, sigma: np.ndarray) -> Evaluation:
+    """:func:`evaluate` in a new ``python -m grassland.core.solution`` process."""
+    plan = {"tour": [int(a) for a in tour], "sigma": [int(s) for s in sigma]}
+    request = json.dumps({"instance": dumps_instance(inst), **plan})
+    proc = subprocess.run(
+        [sys.executable, "-m", "grassland.core.solution"], input=request, capture_output=True,
+        text=True, check=False, timeout=600,
+    )  # fmt: skip
+    if proc.returncode != 0:
+        raise RuntimeError(f"re-scoring in a clean process failed: {proc.stderr.strip()[-300:]}")
+    fields = json.loads(proc.stdout)
+    for key in ("loads", "legs", "violations"):
+        fields[key] = tuple(fields[key])
+    return Evaluation(**fields)
+
+
+def _rescore_main() -> None:
+    """``python -m grassland.core.solution``: a plan on stdin, its evaluation on stdout."""
+    request = json.loads(sys.stdin.read())
+    inst = parse_instance(request["instance"], "<rescore>")
+    ev = evaluate(inst, np.asarray(request["tour"], dtype=np.int64),
+                  np.asarray(request["sigma"], dtype=np.int64))  # fmt: skip
+    out = {k: getattr(ev, k) for k in Evaluation.__dataclass_fields__}
+    sys.stdout.write(json.dumps(out, default=json_default))
 
 
 def build_solution(
@@ -40,7 +95,7 @@ def build_solution(
     else:
         tour = np.asarray(result.tour, dtype=np.int64)
         sigma = np.asarray(result.sigma, dtype=np.int64)
-        ev = evaluate(inst, tour, sigma)
+        ev = rescore(inst, tour, sigma)
         data.update(
             tour=inst.tour_to_ids(tour),
             sigma=[int(s) for s in sigma],
@@ -138,3 +193,7 @@ def parse_plan(
 
 def read_plan(inst: Instance, path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return parse_plan(inst, read_text(path, MAX_FILE_BYTES), str(path))
+
+
+if __name__ == "__main__":
+    _rescore_main()
