@@ -21,7 +21,8 @@ What the suite guarantees (docs/plugins.md, "Outside programs"):
   environment carries this run's marker variable (``GRASSLAND_EXEC_RUN_<hex>=1``, set for the
   program and inherited by its children, also by those that started their own session) is
   killed, and the temporary folder is removed. Should the driver itself be SIGKILLed, the program
-  gets SIGKILL too (``PR_SET_PDEATHSIG`` on Linux).
+  gets SIGKILL too (``PR_SET_PDEATHSIG`` on Linux) and the run's :data:`WATCHDOG` process does
+  the rest.
 - **Bounded reads**: stdout is discarded (``/dev/null``); of stderr only the last
   :data:`STDERR_TAIL` bytes are kept (drained as it comes, so a chatty program never blocks); the
   solution file must be a regular file of at most :data:`MAX_OUTPUT_BYTES` (32 MB), checked
