@@ -17,6 +17,7 @@ and north of the base.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -472,6 +473,13 @@ def _check_overlaps(polys: Sequence[tuple[int, BaseGeometry]]) -> None:
                 )
 
 
+def site_name(path: Path) -> str:
+    """The site's name from its file name, made a valid instance name (letters, digits, ``.``,
+    ``_``, ``-``): ``my site (2).geojson`` -> ``my-site-2``; ``site`` when nothing is left."""
+    name = re.sub(r"[^A-Za-z0-9._-]+", "-", path.stem).strip(".-_")[:200]
+    return name or "site"
+
+
 def read_site(path: str | Path, base: tuple[float, float], circle_radius_m: float) -> Site:
     """Read, validate and project a GeoJSON file of degraded areas."""
     from grassland.core.io import loads_strict, read_text
@@ -481,6 +489,6 @@ def read_site(path: str | Path, base: tuple[float, float], circle_radius_m: floa
     data = loads_strict(text, str(p))
     raw = parse_areas(data, str(p))
     try:
-        return project_site(raw, base, circle_radius_m, name=p.stem)
+        return project_site(raw, base, circle_radius_m, name=site_name(p))
     except InputError as exc:
         raise InputError(f"{p}: {exc}") from None

@@ -254,3 +254,17 @@ def test_bad_base(text: str, message: str) -> None:
     with pytest.raises(InputError, match=message):
         parse_base(text)
     assert parse_base(" 116.669, 43.553") == (116.669, 43.553)
+
+
+@pytest.mark.parametrize(("file_name", "expected"), [
+    ("my site (2).geojson", "my-site-2"),
+    ("Xilingol.geojson", "Xilingol"),
+    ("..geojson", "site"),
+    ("草原.geojson", "site"),
+])  # fmt: skip
+def test_any_file_name_gives_a_valid_site_name(tmp_path: Path, file_name: str,
+                                               expected: str) -> None:
+    path = tmp_path / file_name
+    path.write_bytes(EXAMPLE.read_bytes())
+    site = read_site(path, BASE, 4.0)
+    assert site.name == expected
