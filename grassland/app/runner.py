@@ -478,7 +478,7 @@ class Guard:
                 sig = signal.Signals(sig).name  # type: ignore[assignment]
             return RunFailed("crashed", f"the run died with signal {sig}{why}")
         return RunFailed(
-            "crashed", f"the run's process exited with status {code} without answering "
+            "crashed", f"the run exited with status {code} before it answered "
             "(os._exit, or a library that ended the process)"
         )  # fmt: skip
 
