@@ -19,6 +19,7 @@ from grassland.app import solu
 from grassland.app import store as store_mod
 from grassland.app.cli import main
 from grassland.app.records import RunRecord
+from grassland.app.report.render import tex_escape
 from grassland.app.store import Store, StoreWriteError, params_key, runs_sql
 from grassland.core.errors import InputError
 from grassland.core.instance import read_instance
@@ -411,3 +412,97 @@ def test_export_to_a_folder_that_cannot_be_written_is_one_line(tmp_path, capsys,
     line = _one_error_line(capsys)
     assert line == (f"grassland: error: --out: cannot write {tmp_path / 'ro'} "
                     "(Read-only file system)")  # fmt: skip
+
+
+# --- 5. LaTeX: every special character of a name escaped, in every table -----------------------
+
+WEIRD = ["$x$", "\\end{table}", "a_b", "50%", "#1 & 2", "~^{}", "back\\slash"]
+#: The commands the renderer writes itself (structure, bold, the escapes of special characters).
+_COMMANDS = {"begin", "end", "centering", "caption", "label", "resizebox", "textwidth", "toprule",
+             "midrule", "bottomrule", "cmidrule", "multicolumn", "textbf", "par", "smallskip",
+             "footnotesize", "textbackslash", "textasciitilde", "textasciicircum", "textless",
+             "textgreater", "textbar", "rightarrow", "leq"}  # fmt: skip
+
+
+def _check_escaped(tex: str, ncols: int) -> None:
+    """Compile-free: every backslash starts a command of the renderer or escapes a special
+    character, ``$`` only around the renderer's own math, ``# % _ ~ ^`` never bare, braces
+    balanced, one environment, and every row has its number of cells."""
+    body = "\n".join(line for line in tex.splitlines() if not line.startswith("\\label{"))
+    body = body.replace("\\resizebox{\\textwidth}{!}{%\n", "\\resizebox{\\textwidth}{!}{\n")
+    k = 0
+    depth = 0
+    while k < len(body):
+        ch = body[k]
+        if ch == "\\":
+            nxt = body[k + 1] if k + 1 < len(body) else ""
+            if nxt.isalpha():
+                j = k + 1
+                while j < len(body) and body[j].isalpha():
+                    j += 1
+                assert body[k + 1 : j] in _COMMANDS, body[k : j + 20]
+                k = j
+                continue
+            assert nxt in "&%_#${}\\", body[k : k + 20]
+            k += 2
+            continue
+        assert ch not in "#%_~^", body[max(0, k - 20) : k + 20]
+        if ch == "$":
+            assert body[k : k + 13] == "$\\rightarrow$" or body[k : k + 6] == "$\\leq$", body[k:]
+            k += 13 if body[k + 1 : k + 3] == "\\r" else 6
+            continue
+        depth += {"{": 1, "}": -1}.get(ch, 0)
+        assert depth >= 0, body[max(0, k - 40) : k + 1]
+        k += 1
+    assert depth == 0
+    assert tex.count("\\begin{") == tex.count("\\end{") == 2  # the table and its tabular
+    rows = tex.split("\\midrule\n", 1)[1].split("\\bottomrule", 1)[0].splitlines()
+    for row in rows:
+        assert row.replace("\\&", "").count("&") == ncols - 1, row
+
+
+def test_tex_escape_escapes_every_special_character():
+    from grassland.app.report.render import tex_escape
+
+    assert tex_escape("$x$") == "\\$x\\$"
+    assert tex_escape("\\end{table}") == "\\textbackslash{}end\\{table\\}"
+    assert tex_escape("a_b 50% #1 & 2") == "a\\_b 50\\% \\#1 \\& 2"
+    assert tex_escape("~^") == "\\textasciitilde{}\\textasciicircum{}"
+    assert tex_escape("OR-Tools-PBILM → 0–1 ≤") == "OR-Tools-PBILM $\\rightarrow$ 0--1 $\\leq$"
+
+
+def test_every_latex_table_escapes_algorithm_and_instance_names(tmp_path):
+    from grassland.app import report
+    from grassland.app.report.render import to_latex
+    from grassland.app.report.tables import build_tables
+
+    insts, recs = [], []
+    for k in (1, 2):
+        inst = read_instance(ROOT / "instances" / f"small-s600-n5-i{k}.json")
+        inst = inst.replace(name=f"odd_name_{k}-s600-n5-i{k}")
+        insts.append(inst)
+        plan = json.loads((EXACT / "solutions" / f"small-s600-n5-i{k}.json").read_text())
+        for a, alg in enumerate(WEIRD):
+            for seed in (0, 1):
+                restored = max(1, int(plan["restored"]) - a - seed)
+                recs.append(_rec(seed, instance=inst.name, algorithm=alg, restored=restored,
+                                 tour=plan["tour"], sigma=plan["sigma"], evaluations=100.0,
+                                 history={"evaluations": [[1, 1], [50, restored]],
+                                          "seconds": [0.0, 0.1],
+                                          "generations": [1, restored]}))  # fmt: skip
+    with Store(tmp_path / "runs.sqlite") as store:
+        for r in recs:
+            store.add(r)
+        frame = store.frame()
+    c = report.load_campaign(frame, insts, EXACT, name="odd & 100% $name$", algorithms=WEIRD)
+    tables = build_tables(c)
+    seen = set()
+    for t in tables:
+        tex = to_latex(t)
+        ncols = t.frame.index.nlevels + len(t.frame.columns)
+        _check_escaped(tex, ncols)
+        for raw in WEIRD:  # (the renderer's own \end{table} closes a table, once)
+            assert tex.count(raw) <= (raw == "\\end{table}"), (t.name, raw)
+        seen |= {w for w in WEIRD if tex_escape(w) in tex}
+    assert seen == set(WEIRD)  # every name was printed somewhere, escaped
+    assert len(tables) >= 5

@@ -185,12 +185,21 @@ def to_csv(t: Table) -> str:
     return str(long_frame(t).to_csv(index=False))
 
 
-_TEX = {"&": r"\&", "%": r"\%", "_": r"\_", "#": r"\#", "→": r"$\rightarrow$", "–": "--",
-        "≤": r"$\leq$"}  # fmt: skip
+#: Every character LaTeX reads as markup, and the few non-ASCII ones the tables print. Each
+#: character is replaced once (the ``$`` of ``$\rightarrow$`` is never escaped again).
+_TEX = {"&": r"\&", "%": r"\%", "_": r"\_", "#": r"\#", "$": r"\$", "{": r"\{", "}": r"\}",
+        "\\": r"\textbackslash{}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+        "<": r"\textless{}", ">": r"\textgreater{}", "|": r"\textbar{}",
+        "→": r"$\rightarrow$", "–": "--", "≤": r"$\leq$"}  # fmt: skip
 
 
-def _tex(s: str) -> str:
+def tex_escape(s: str) -> str:
+    """``s`` as LaTeX text: every special character escaped (an algorithm or instance named
+    ``$x$``, ``\\end{table}``, ``a_b`` or ``50%`` is printed as it is spelled)."""
     return "".join(_TEX.get(ch, ch) for ch in s)
+
+
+_tex = tex_escape
 
 
 def to_latex(t: Table) -> str:
