@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import shutil
 import sys
 import tempfile
 from collections.abc import Mapping
@@ -21,7 +22,6 @@ from typing import Any
 from grassland import InputError, Instance, Result
 
 from .geo import parse_base, read_site
-from .mapplot import figure_png, plan_figure
 from .mission import (
     PLAN_FORMAT,
     TripPlan,
@@ -88,7 +88,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     plan.add_argument("--seed", type=int, default=0, help="seed of the algorithm (default 0)")
     plan.add_argument(
         "--time-limit", type=float, default=None, metavar="T",
-        help="seconds per single-trip solve (default: the algorithm's own budget)",
+        help="seconds for the whole plan: packing, trip search and files (default: none; each "
+        "single-trip solve then runs the algorithm's own budget)",
+    )  # fmt: skip
+    plan.add_argument(
+        "--memory-limit", default=None, metavar="SIZE",
+        help="memory the planning may claim, e.g. 4G or 512M (default: 75 %% of physical "
+        "memory); 'none' for no limit",
+    )  # fmt: skip
+    plan.add_argument(
+        "--quiet", "-q", action="store_true", default=argparse.SUPPRESS,
+        help="no progress lines on stderr",
     )  # fmt: skip
 
 
@@ -118,22 +128,104 @@ class _NoPlan(Exception):
     """No feasible plan was found (exit 1, not a user mistake)."""
 
 
-def _check_flags(args: argparse.Namespace) -> None:
+def _check_flags(args: argparse.Namespace) -> int:
+    """Check every flag before any work; returns the memory limit in bytes."""
+    from grassland.app import validate
+
     _registry().get(args.algorithm)  # unknown names fail before any work
     if args.uavs < 1:
         raise InputError(f"--uavs: must be >= 1, got {args.uavs}")
     if args.time_limit is not None and not args.time_limit > 0:
         raise InputError(f"--time-limit: must be > 0, got {args.time_limit}")
+    args.time_limit = validate.time_limit(args.time_limit)
+    validate.seed(args.seed)
     if args.out_dir.exists() and not args.out_dir.is_dir():
         raise InputError(f"--out-dir: {args.out_dir} exists and is not a folder")
+    if args.memory_limit is None:
+        return validate.default_memory_limit()
+    return validate.memory_limit(args.memory_limit)
+
+
+def _progress(args: argparse.Namespace) -> Any:
+    """A line per step on stderr (``None`` with ``--quiet``)."""
+    if getattr(args, "quiet", False):
+        return None
+
+    def say(text: str) -> None:
+        print(f"grassland field: {text}", file=sys.stderr, flush=True)
+
+    return say
+
+
+def _solve_limit(share: float) -> float | None:
+    """The time limit of one single-trip solve: ``share`` of what is left of the plan's deadline
+    (at least a tenth of a second, so the algorithm returns its first plan), or none (the
+    algorithm's own counted budget) when the plan has no time limit."""
+    from grassland.core import budget
+
+    left = budget.time_left()
+    return None if left is None else max(0.1, share * left)
 
 
 def plan_command(args: argparse.Namespace) -> int:
-    _check_flags(args)
+    memory = _check_flags(args)
+    from . import guard
+
+    try:
+        files, report = guard.run(
+            lambda: _compute(args), args.time_limit, memory, what="field plan",
+            warm=args.algorithm, passthrough=(_NoPlan,),
+        )  # fmt: skip
+    except _NoPlan as exc:
+        print(f"grassland field: {exc}", file=sys.stderr)
+        return 1
+    _write_all(args.out_dir, files)
+    sys.stdout.write(report)
+    print(f"wrote      {len(files)} files to {args.out_dir}")
+    return 0
+
+
+def _compute(args: argparse.Namespace) -> tuple[dict[str, bytes], str]:
+    """Everything but the writing: read, plan and render (in the guarded process)."""
+    import contextlib
+    import io
+    import time
+
+    from grassland.core import budget
+
+    start = time.perf_counter()
+    say = _progress(args)
+    limit = None if args.time_limit is None else PLAN_SHARE * args.time_limit
+    with budget.limits(time_limit=limit):
+        plans, outcome = _plan(args, say, start)
+    files, outcome = _render(outcome)
+    if outcome.no_map and say is not None:
+        say(f"time limit: the maps of {len(outcome.no_map)} trips were not drawn")
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        _report(outcome, files)
+    return files, text.getvalue()
+
+
+#: The share of ``--time-limit`` the packing and the trip search may use; the files (the trip
+#: maps above all) are drawn in the rest.
+PLAN_SHARE = 0.6
+
+
+def _plan(args: argparse.Namespace, say: Any, start: float) -> tuple[list[TripPlan], _Outcome]:
+    """Read, pack and plan (under the planning share of the time limit)."""
+    import time
+
+    from grassland.core import budget
+
     profile = load_profile(args.uav)
     base = parse_base(args.base)
     site = read_site(args.areas, base, profile.circle_radius_m)
     model = FieldModel(site, profile)
+    if say is not None and (args.until_done or budget.deadline() is not None):
+        cap = sum(model.capacity(i) for i in model.restorable)
+        say(f"site packed: {len(model.restorable)} restorable areas, {cap} unit circles "
+            f"({time.perf_counter() - start:.1f} s)")  # fmt: skip
     algorithm = args.algorithm
     bound = None
     built = None
@@ -141,32 +233,27 @@ def plan_command(args: argparse.Namespace) -> int:
         solver_registry = _registry()
 
         def solver(inst: Instance, seed: int, tl: float | None) -> Any:
-            r: Result = solver_registry.run(algorithm, inst, seed=seed, time_limit=tl)
+            r: Result = solver_registry.run(
+                algorithm, inst, seed=seed, time_limit=_solve_limit(0.1)
+            )
             return r.tour, r.sigma
 
-        res = plan_until_done(model, solver, algorithm, seed=args.seed, time_limit=args.time_limit)
+        res = plan_until_done(
+            model, solver, algorithm, seed=args.seed, time_limit=args.time_limit, progress=say
+        )
         trips, bound, built = list(res.trips), res.bound, res.construction_trips
-        runtime = res.runtime_s
     else:
-        import time
-
-        start = time.perf_counter()
         check_reachable(model)  # an area out of reach is a user mistake in either mode
-        try:
-            trips = [_single_trip(model, algorithm, args.seed, args.time_limit)]
-        except _NoPlan as exc:
-            print(f"grassland field: {exc}", file=sys.stderr)
-            return 1
-        runtime = time.perf_counter() - start
+        trips = [_single_trip(model, algorithm, args.seed, _solve_limit(0.7))]
         bound = trip_lower_bound(model)
+    runtime = time.perf_counter() - start
     plans = build_trip_plans(model, trips)
     owner, makespan = assign_lpt([p.flight_time_s for p in plans], args.uavs, profile.turnaround_s)
     plans = [_with_uav(p, u) for p, u in zip(plans, owner, strict=True)]
     outcome = _Outcome(model, plans, args, bound, built, makespan, runtime)
-    files = _render(outcome)
-    _write_all(args.out_dir, files)
-    _report(outcome, files)
-    return 0
+    if say is not None and len(plans) > 1:
+        say(f"writing the files of {len(plans)} trips")
+    return plans, outcome
 
 
 def _with_uav(plan: TripPlan, uav: int) -> TripPlan:
@@ -197,6 +284,7 @@ class _Outcome:
     built: int | None  # trips before the reduction (--until-done), else None
     makespan: float
     runtime: float
+    no_map: frozenset[int] = frozenset()  # trips whose map was skipped at the time limit
 
 
 def _summary(o: _Outcome) -> dict[str, Any]:
@@ -248,7 +336,7 @@ def _summary(o: _Outcome) -> dict[str, Any]:
                 "planned_by": pl.trip.source,
                 "files": {
                     "plan": f"trip-{pl.number:02d}.plan",
-                    "map": f"trip-{pl.number:02d}.png",
+                    "map": f"trip-{pl.number:02d}.png" if pl.number not in o.no_map else None,
                     "instance": f"trip-{pl.number:02d}.instance.json",
                     "solution": f"trip-{pl.number:02d}.solution.json",
                 },
@@ -273,57 +361,94 @@ def _summary(o: _Outcome) -> dict[str, Any]:
     }
 
 
-def _render(o: _Outcome) -> dict[str, bytes]:
+def _render(o: _Outcome) -> tuple[dict[str, bytes], _Outcome]:
+    """Every output file in memory. Under a time limit the trip maps come last and are skipped
+    once the deadline has passed (``files.map`` of such a trip is null in plan.json)."""
+    from dataclasses import replace
+
+    from grassland.core import budget
     from grassland.core.instance import dumps_instance
     from grassland.core.solution import build_solution, dumps_solution
 
+    from .mapplot import figure_png, plan_figure
+
     model, plans, args = o.model, o.plans, o.args
     files: dict[str, bytes] = {}
-    summary = _summary(o)
-    files["plan.json"] = dumps(summary).encode()
     files["route.geojson"] = dumps(route_geojson(model, plans, _restored(plans))).encode()
     files["profile.json"] = dumps(model.profile.to_dict()).encode()
-    files["map.png"] = figure_png(plan_figure(model, plans))
     for pl in plans:
         stem = f"trip-{pl.number:02d}"
         files[f"{stem}.plan"] = dumps(qgc_plan(pl, model)).encode()
-        files[f"{stem}.png"] = figure_png(plan_figure(model, plans, focus=pl.number))
         files[f"{stem}.instance.json"] = dumps_instance(pl.instance).encode()
         result = Result(tour=pl.tour, sigma=pl.sigma, runtime_s=0.0)
         data, ev = build_solution(pl.instance, pl.trip.source, args.seed, result)
         assert ev is not None and ev.feasible  # every trip was re-scored feasible already
         files[f"{stem}.solution.json"] = dumps_solution(data).encode()
-    return files
+    files["map.png"] = figure_png(plan_figure(model, plans))
+    skipped: set[int] = set()
+    for pl in plans:
+        if budget.expired():
+            skipped.add(pl.number)
+            continue
+        files[f"trip-{pl.number:02d}.png"] = figure_png(plan_figure(model, plans, focus=pl.number))
+    o = replace(o, no_map=frozenset(skipped))
+    files["plan.json"] = dumps(_summary(o)).encode()
+    return files, o
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` through a temporary file in the same folder, then ``os.replace``."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+def _umask() -> int:
+    """The process's umask, read without changing it where Linux says it (``/proc``)."""
     try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    old = os.umask(0o022)
+    os.umask(old)
+    return old
+
+
+def _stage(folder: Path, files: Mapping[str, bytes]) -> None:
+    """Write every file into ``folder`` (mode 0666 less the umask, like any new file), synced."""
+    for name, data in files.items():
+        fd = os.open(folder / name, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 def _write_all(out_dir: Path, files: Mapping[str, bytes]) -> None:
+    """All files or none: staged in a hidden folder beside ``out_dir`` (same file system), then
+    moved into place; a new ``out_dir`` is the staged folder renamed, an existing one receives
+    the files one rename each, ``plan.json`` last. A failure while staging (a full disk) leaves
+    ``out_dir`` as it was. Files get mode ``0666 & ~umask`` (0644 under umask 022), folders
+    ``0777 & ~umask``."""
+    out_dir = Path(out_dir)
+    parent = out_dir.parent
+    stage: Path | None = None
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for name, data in files.items():
-            atomic_write_bytes(out_dir / name, data)
-        # a trip file of an earlier, longer plan must not be flown by mistake
-        for old in out_dir.iterdir():
-            if _TRIP_FILE.match(old.name) and old.name not in files:
-                old.unlink()
+        parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=parent))
+        _stage(stage, files)
+        if not out_dir.exists():
+            os.chmod(stage, 0o777 & ~_umask())
+            os.replace(stage, out_dir)  # the whole folder appears at once
+            stage = None
+        else:
+            for name in sorted(files, key=lambda n: n == "plan.json"):
+                os.replace(stage / name, out_dir / name)
+            # a trip file of an earlier, longer plan must not be flown by mistake
+            for old in out_dir.iterdir():
+                if _TRIP_FILE.match(old.name) and old.name not in files:
+                    old.unlink()
     except OSError as exc:
         raise InputError(f"--out-dir: cannot write to {out_dir} ({exc.strerror or exc})") from None
+    finally:
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 class _Units:
@@ -403,4 +528,3 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
         if reserve > 0 and worst > reserve:  # the plan stands, but the operator must know
             print(f"grassland field: warning: {line[11:]}", file=sys.stderr)
     print(f"runtime    {o.runtime:.2f} s")
-    print(f"wrote      {len(files)} files to {args.out_dir}")

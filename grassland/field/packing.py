@@ -74,7 +74,11 @@ def pack_circles(poly: BaseGeometry, r: float) -> np.ndarray:
     shapely.prepare(inner)
     angles = [_long_axis(poly)] + [math.radians(a) for a in _ANGLES_DEG]
     best: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
+    from grassland.core import budget
+
     for angle in angles:
+        if best is not None and budget.expired():  # the plan's time limit: keep the best so far
+            break
         for a in range(_OFFSETS):
             for b in range(_OFFSETS):
                 ox, oy = 2.0 * r * a / _OFFSETS, 2.0 * math.sqrt(3.0) * r * b / _OFFSETS

@@ -33,10 +33,38 @@ from dataclasses import dataclass
 import numpy as np
 
 from grassland import Evaluation, InputError, Instance, evaluate, greedy_allocation
+from grassland.core import budget
 
 from .model import FieldModel
 
 Solver = Callable[[Instance, int, float | None], tuple[np.ndarray | None, np.ndarray | None]]
+Progress = Callable[[str], None] | None
+
+
+def _late(share: float = 1.0) -> bool:
+    """Has the plan's deadline passed (:mod:`grassland.core.budget`)? Past it, the search keeps
+    what it has: trips are built by the fast policy only, and the improvements are skipped.
+    With ``share`` < 1: has that share of the time from the start of the plan passed (the
+    rollout's own deadline, so the fast policy has time to finish the plan)?"""
+    d = budget.deadline()
+    if d is None:
+        return False
+    now = time.perf_counter()
+    return now >= d if share >= 1.0 else now >= d - (1.0 - share) * (d - _START.get(d))
+
+
+#: When each plan's deadline was set (its start), so :func:`_late` can take shares of it.
+class _Starts:
+    def __init__(self) -> None:
+        self._start: dict[float, float] = {}
+
+    def get(self, d: float) -> float:
+        return self._start.setdefault(d, time.perf_counter())
+
+
+_START = _Starts()
+#: The share of the plan's time limit the pilot method (rollouts) may use; then the fast policy.
+PILOT_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -415,6 +443,8 @@ def reduce_trips(trips: list[Trip], model: FieldModel) -> list[Trip]:
     while changed and len(trips) > 1:
         changed = False
         for victim in sorted(range(len(trips)), key=lambda k: (trips[k].restored, k)):
+            if _late():
+                return trips
             merged = _absorb(trips, victim, sc)
             if merged is not None:
                 trips = merged
@@ -466,6 +496,7 @@ def _sequence(
     algorithm: str,
     seed: int,
     time_limit: float | None,
+    progress: Progress = None,
 ) -> list[Trip]:
     """Trips one after another until ``remaining`` is sown; each picked by rollout (pilot method).
 
@@ -475,14 +506,22 @@ def _sequence(
     """
     remaining = remaining.copy()
     trips: list[Trip] = []
+    total = int(remaining.sum())
     while remaining.sum() > 0:
         best: tuple[tuple[int, float], Trip] | None = None
-        for cand in _candidates(
-            model, remaining, solver, seed + len(trips), time_limit, algorithm, sc
+        if _late(PILOT_SHARE):  # past the rollout's deadline: the fast policy only
+            trip = _base_trip(model, remaining, sc)
+            best = ((0, 0.0), trip)
+        for cand in (
+            []
+            if best is not None
+            else _candidates(model, remaining, solver, seed + len(trips), time_limit, algorithm, sc)
         ):
             rem = remaining.copy()
             for i, x in zip(cand.members, cand.sigma, strict=True):
                 rem[i] -= x
+            if best is not None and _late(PILOT_SHARE):  # no time to roll the rest out
+                break
             more, energy = _rollout(model, rem, sc)
             key = (1 + more, sc.evaluate(cand.members, cand.sigma).total + energy)
             if best is None or key < best[0]:
@@ -494,6 +533,12 @@ def _sequence(
             remaining[i] -= x
         assert (remaining >= 0).all()
         trips.append(trip)
+        if progress is not None:
+            left = int(remaining.sum())
+            late = " (fast policy: time limit near)" if _late(PILOT_SHARE) else ""
+            progress(
+                f"trip {len(trips)}: {trip.restored} circles, {total - left} of {total} done{late}"
+            )
     return trips
 
 
@@ -516,6 +561,8 @@ def rebuild_groups(trips: list[Trip], model: FieldModel, sc: _Scorer) -> list[Tr
         changed = False
         for size in (2, 3):
             for group in _groups(trips, size):
+                if _late():
+                    return trips
                 demand = np.zeros(len(model.site.areas), dtype=np.int64)
                 for k in group:
                     for i, x in zip(trips[k].members, trips[k].sigma, strict=True):
@@ -554,6 +601,7 @@ def plan_until_done(
     seed: int = 0,
     time_limit: float | None = None,
     restarts: int = RESTARTS,
+    progress: Progress = None,
 ) -> MultiTripResult:
     """Trips until every restorable area reaches its capacity (see the module docstring).
 
@@ -563,6 +611,9 @@ def plan_until_done(
     fewest trips, then least energy, is kept.
     """
     start = time.perf_counter()
+    d = budget.deadline()
+    if d is not None:
+        _START.get(d)  # the plan's time starts now
     check_reachable(model)
     bound = trip_lower_bound(model)
     remaining = np.zeros(len(model.site.areas), dtype=np.int64)
@@ -573,10 +624,14 @@ def plan_until_done(
     rng = np.random.default_rng(seed)
     best: tuple[tuple[int, float], list[Trip]] | None = None
     built = 0
+    if progress is not None:
+        progress(f"planning every trip: at least {bound.trips} (lower bound)")
     for r in range(restarts + 1):
+        if r > 0 and _late():
+            break
         sc.priority = distance if r == 0 else distance * rng.uniform(0.7, 1.3, distance.size)
         trips = _sequence(model, remaining, sc, solver if r == 0 else None, algorithm, seed,
-                          time_limit)  # fmt: skip
+                          time_limit, progress if r == 0 else None)  # fmt: skip
         if r == 0:
             built = len(trips)
         if len(trips) > bound.trips:
@@ -584,14 +639,16 @@ def plan_until_done(
         key = (len(trips), sum(sc.evaluate(t.members, t.sigma).total for t in trips))
         if best is None or key < best[0]:
             best = (key, trips)
+        if progress is not None and r == 0:
+            progress(f"first plan: {len(trips)} trips; improving")
         if len(best[1]) == bound.trips:
             break
     assert best is not None
     sc.priority = distance
     trips = best[1]
-    if len(trips) > bound.trips:
+    if len(trips) > bound.trips and not _late():
         trips = rebuild_groups(trips, model, sc)
-    trips = [polish_order(t, model, sc) for t in trips]
+    trips = [t if _late() else polish_order(t, model, sc) for t in trips]
     return MultiTripResult(tuple(trips), bound, built, time.perf_counter() - start)
 
 
