@@ -506,3 +506,18 @@ def test_every_latex_table_escapes_algorithm_and_instance_names(tmp_path):
         seen |= {w for w in WEIRD if tex_escape(w) in tex}
     assert seen == set(WEIRD)  # every name was printed somewhere, escaped
     assert len(tables) >= 5
+
+
+def test_references_reports_a_record_above_the_sum_of_capacities(tmp_path):
+    import shutil
+
+    name = "small-s600-n5-i1"
+    (tmp_path / "instances").mkdir()
+    shutil.copy(ROOT / "instances" / f"{name}.json", tmp_path / "instances")
+    (tmp_path / "exact" / "solutions").mkdir(parents=True)
+    shutil.copy(EXACT / "solutions" / f"{name}.json", tmp_path / "exact" / "solutions")
+    (tmp_path / "exact" / "x.solu").write_text(f"=best= {name} 42\n=bestdual= {name} 80\n")
+    problems = solu.check_references(tmp_path / "exact", tmp_path / "instances")
+    assert len(problems) == 1 and "=bestdual= small-s600-n5-i1 80: outside [0, 75]" in problems[0]
+    (tmp_path / "exact" / "x.solu").write_text(f"=opt= {name} 42\n")
+    assert solu.check_references(tmp_path / "exact", tmp_path / "instances") == []
