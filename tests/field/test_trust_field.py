@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -316,3 +318,143 @@ def test_greedy_without_a_feasible_sigma_one_has_no_plan() -> None:
 
     r = greedy(_big_instance(20, 5, battery=1.0))
     assert r.tour is None and r.sigma is None
+
+
+# --- 2. size, memory and time limits; 4. outputs --------------------------------------------------
+
+XBASE = "116.6745,43.555"
+
+
+def _site(tmp_path: Path, side: float = 40.0) -> Path:
+    return _write(tmp_path / "a.geojson", _fc(_square(116.675, 43.555, side=side)))
+
+
+def test_impossible_size_is_refused_before_packing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import time
+
+    areas = _site(tmp_path, side=5000.0)  # 25 km2 at r = 0.5 m: 5.8e7 circles
+    prof = _write(tmp_path / "p.json", {"format": "grassland-uav-profile/1",
+                                        "base": "agras-t40", "circle_radius_m": 0.5})  # fmt: skip
+    start = time.perf_counter()
+    rc = main(["field", "plan", str(areas), "--base", XBASE, "--uav", str(prof),
+               "--out-dir", str(tmp_path / "o")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "at most" in err, err
+    assert time.perf_counter() - start < 10.0  # no packing ran
+    assert not (tmp_path / "o").exists()
+
+
+def test_memory_limit_ends_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from grassland.app import runner
+    from grassland.field import guard
+
+    if not runner.isolation_available():
+        pytest.skip("no fork")
+
+    def hog() -> int:
+        blocks = [bytearray(64 * 2**20) for _ in range(64)]  # 4 GB
+        return len(blocks)
+
+    with pytest.raises(runner.RunFailed) as info:
+        guard.run(hog, None, 300 * 2**20)
+    assert info.value.kind == "memory_limit" and "memory limit" in info.value.message
+
+    rc = main(["field", "plan", str(_site(tmp_path)), "--base", XBASE, "--out-dir",
+               str(tmp_path / "o"), "--memory-limit", "1M"])  # fmt: skip
+    assert rc == 2 and "--memory-limit" in capsys.readouterr().err
+
+
+def test_guard_kills_at_the_hard_stop() -> None:
+    import time
+
+    from grassland.app import runner
+    from grassland.field import guard
+
+    if not runner.isolation_available():
+        pytest.skip("no fork")
+    start = time.perf_counter()
+    with pytest.raises(runner.RunFailed) as info:
+        guard.run(lambda: time.sleep(60), 0.5, 2**30)
+    assert info.value.kind == "time_limit"
+    assert time.perf_counter() - start < 10.0
+
+
+def test_until_done_honours_the_time_limit_with_progress(tmp_path: Path) -> None:
+    """Many circles, a short limit: a complete plan (fast policy past the rollout's share) or one
+    line; a line per trip on stderr, none with -q."""
+    import subprocess
+    import sys
+    import time
+
+    areas = _site(tmp_path, side=150.0)  # about 400 circles: several trips
+    cmd = [sys.executable, "-m", "grassland", "field", "plan", str(areas), "--base", XBASE,
+           "--until-done", "--time-limit", "3", "-a", "greedy"]  # fmt: skip
+    start = time.perf_counter()
+    done = subprocess.run([*cmd, "--out-dir", str(tmp_path / "o")], capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    elapsed = time.perf_counter() - start
+    assert elapsed < 60.0
+    assert done.returncode in (0, 3), done.stderr
+    if done.returncode == 0:
+        summary = json.loads((tmp_path / "o" / "plan.json").read_text())
+        assert summary["totals"]["restored"] == summary["totals"]["capacity"]
+        assert "trip 1:" in done.stderr
+    else:
+        assert done.stderr.strip().splitlines()[-1].startswith("grassland: run failed:")
+    quiet = subprocess.run([*cmd, "-q", "--out-dir", str(tmp_path / "q")], capture_output=True,
+                           text=True, timeout=120)  # fmt: skip
+    assert "trip 1:" not in quiet.stderr
+
+
+def test_outputs_have_the_umask_modes_and_no_staging_left(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    old = os.umask(0o022)
+    try:
+        out = tmp_path / "new"
+        assert main(["field", "plan", str(_site(tmp_path)), "--base", XBASE, "--out-dir",
+                     str(out), "-a", "greedy"]) == 0  # fmt: skip
+    finally:
+        os.umask(old)
+    capsys.readouterr()
+    assert stat.S_IMODE(out.stat().st_mode) == 0o755
+    for f in out.iterdir():
+        assert stat.S_IMODE(f.stat().st_mode) == 0o644, f.name
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_failed_write_leaves_nothing_half_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A full disk while staging: the existing outputs stay as they were, nothing is added."""
+    from grassland.field import cli
+
+    out = tmp_path / "o"
+    args = ["field", "plan", str(_site(tmp_path)), "--base", XBASE, "--out-dir", str(out),
+            "-a", "greedy"]  # fmt: skip
+    assert main(args) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    real = cli._stage
+    calls = {"n": 0}
+
+    def full_disk(folder: Path, files: Any) -> None:
+        items = dict(files)
+        first = dict(list(items.items())[:3])
+        real(folder, first)  # a few files get written, then the disk is full
+        calls["n"] += 1
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli, "_stage", full_disk)
+    rc = main([*args, "--seed", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "No space left on device" in err and err.count("\n") == 1
+    assert calls["n"] == 1
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+    new = tmp_path / "fresh"
+    rc = main(["field", "plan", str(_site(tmp_path)), "--base", XBASE, "--out-dir", str(new),
+               "-a", "greedy"])  # fmt: skip
+    capsys.readouterr()
+    assert rc == 2 and not new.exists()  # a new folder appears whole or not at all
