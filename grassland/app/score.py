@@ -187,8 +187,8 @@ def check_references(rows: Sequence[dict[str, Any]], files: Sequence[Path], refs
 
     from grassland.app import solu
 
-    for d in ref_dirs:  # every .solu record of a scored instance, in range
-        solu.read_solu_dir(d, by_name)
+    # the references in use only: one that find_references dropped as proved on another
+    # instance of the same name (with other capacities) is no reason to refuse
     for name, ref in refs.iterrows():
         top = solu.capacity_sum(by_name[str(name)])
         for col in ("restored", "upper_bound"):

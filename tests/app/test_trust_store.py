@@ -521,3 +521,23 @@ def test_references_reports_a_record_above_the_sum_of_capacities(tmp_path):
     assert len(problems) == 1 and "=bestdual= small-s600-n5-i1 80: outside [0, 75]" in problems[0]
     (tmp_path / "exact" / "x.solu").write_text(f"=opt= {name} 42\n")
     assert solu.check_references(tmp_path / "exact", tmp_path / "instances") == []
+
+
+def test_a_shipped_reference_of_another_instance_of_the_same_name_is_no_refusal(
+    tmp_path, capsys, no_figures
+):
+    """A user's own instance named like a shipped one (capacities 1: at most 5 restored) is
+    not refused for the shipped =opt= 42: that reference is dropped as not proved on it."""
+    name = "small-s600-n5-i1"
+    data = json.loads((ROOT / "instances" / f"{name}.json").read_text())
+    for area in data["areas"]:
+        area["capacity"] = 1
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / f"{name}.json").write_text(json.dumps(data))
+    plan = json.loads((EXACT / "solutions" / f"{name}.json").read_text())
+    (tmp_path / "sols").mkdir()
+    (tmp_path / "sols" / "a.json").write_text(json.dumps({
+        "format": "grassland-solution/1", "instance": name, "algorithm": "mine", "seed": 0,
+        "tour": plan["tour"], "sigma": [1] * len(plan["tour"])}))  # fmt: skip
+    assert _score(tmp_path, instances=[tmp_path / "mine" / f"{name}.json"]) == 0
+    assert "does not fit this instance" in capsys.readouterr().err
