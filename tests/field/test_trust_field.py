@@ -429,14 +429,14 @@ def test_a_failed_write_leaves_nothing_half_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A full disk while staging: the existing outputs stay as they were, nothing is added."""
-    from grassland.field import cli
+    from grassland.field import plan as planning
 
     out = tmp_path / "o"
     args = ["field", "plan", str(_site(tmp_path)), "--base", XBASE, "--out-dir", str(out),
             "-a", "greedy"]  # fmt: skip
     assert main(args) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    real = cli._stage
+    real = planning._stage
     calls = {"n": 0}
 
     def full_disk(folder: Path, files: Any) -> None:
@@ -446,7 +446,7 @@ def test_a_failed_write_leaves_nothing_half_written(
         calls["n"] += 1
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(cli, "_stage", full_disk)
+    monkeypatch.setattr(planning, "_stage", full_disk)
     rc = main([*args, "--seed", "1"])
     err = capsys.readouterr().err
     assert rc == 2 and "No space left on device" in err and err.count("\n") == 1
