@@ -19,7 +19,7 @@ TIME_LIMIT ?= 600
 JOBS       ?= auto
 LATEST     ?= /tmp/grassland-latest-venv
 
-.PHONY: venv lock test test-slow test-latest lint unit exact compare bench gap-check clean
+.PHONY: venv lock test test-slow test-latest test-random lint unit exact compare bench gap-check clean
 
 venv: $(STAMP)
 
@@ -50,6 +50,12 @@ test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow -n $(JOBS)
 
 test: lint unit
+
+# the quick tests in a random order (pytest-randomly; SEED=N repeats one order): shakes out tests
+# that pass only after, or before, another one
+SEED ?= random
+test-random: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow" -n $(JOBS) -o addopts="-ra" $(if $(filter random,$(SEED)),,--randomly-seed=$(SEED))
 
 # the same lint and tests in a throwaway venv of the newest releases (not the lock): an upstream
 # break shows up here as a lock to refresh, not as a red CI. Not part of .ci/run.
