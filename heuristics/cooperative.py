@@ -5,8 +5,9 @@ One loop, three allocation presets (``allocation="pbilm" | "pbil" | "ils"``):
 1. nearest-neighbour tour, allocated by the chosen stage (Algorithm 1, lines 5-9);
 2. each generation: the neighbours of the current tour (``ha_loop="sampled"``: ``neighbourhood``
    random move-neighbours; ``"full"``: all of them), each allocated with the stage (PBIL 10 x 80,
-   + MRELS for ``pbilm``; ILS + MRELS for ``ils``); move to the best neighbour if it restores at
-   least as much (``sampled``) or more (``full``) than the current plan (lines 12-15);
+   + MRELS for ``pbilm`` unless ``mrels_on="best"``; ILS + MRELS for ``ils``); move to the best
+   neighbour if it restores at least as much (``sampled``) or more (``full``) than the current
+   plan (lines 12-15);
 3. MRELS on the best-so-far plan (line 16; not for ``pbil``), update the global best (17-18).
 
 The run stops after ``generations`` generations (``full``: also at the first generation without
@@ -90,8 +91,11 @@ def solve(
     model = initial_model(inst) if p.pbil_model == "carried" and allocation != "ils" else None
     perms = neighbourhood_perms(inst.n) if p.ha_loop == "full" else None
 
+    # mrels_on="best": each tour gets PBIL alone; MRELS runs only on the best-so-far plan (line 16)
+    stage = "pbil" if allocation == "pbilm" and p.mrels_on == "best" else allocation
+
     def allocate_tours(tours: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return allocate_batch(inst, tours, allocation, p, rng, counter, model=model)
+        return allocate_batch(inst, tours, stage, p, rng, counter, model=model)
 
     r, s, e = allocate_tours(tour[None, :])
     cur_tour, cur_sigma, cur_r, cur_e = tour, s[0].copy(), int(r[0]), float(e[0])

@@ -45,6 +45,10 @@ PBIL_MODELS = ("per_tour", "carried")
 SELECTIONS = ("truncation", "tournament")
 HA_LOOPS = ("sampled", "full")
 ILS_BUDGETS = ("iterations", "pbil")
+#: Where CHAPBILM applies MRELS: ``tour`` (default, commit b0bd558) on PBIL's best of every tour
+#: allocated and on the current plan after a move; ``best`` only on the best-so-far plan
+#: (Algorithm 1, line 16; section 4.4.4's Select-Best-Solution), the tours allocated by PBIL alone.
+MRELS_ON = ("tour", "best")
 #: The readings of commit b0bd558: with these, every plan is the one that code returned.
 TODAY = {
     "infeasible": "boundary",
@@ -88,6 +92,8 @@ class HeuristicParams:
     ha_loop: str = "sampled"  # sampled (neighbourhood x generations) | full (section 4.3)
     ils_budget: str = "pbil"  # CHAILS per tour: pbil (population x iterations evaluations) |
     #                           iterations (``iterations`` kicks, commit b0bd558)
+    mrels_on: str = "tour"  # CHAPBILM's MRELS: tour (every tour's PBIL best, b0bd558) |
+    #                         best (the best-so-far plan only, Algorithm 1 line 16)
 
     def __post_init__(self) -> None:
         for name in ("generations", "neighbourhood", "population", "iterations", "ils_strength"):
@@ -104,6 +110,7 @@ class HeuristicParams:
         _check_int("tournament_size", self.tournament_size, 1)
         _check_choice("ha_loop", self.ha_loop, HA_LOOPS)
         _check_choice("ils_budget", self.ils_budget, ILS_BUDGETS)
+        _check_choice("mrels_on", self.mrels_on, MRELS_ON)
 
     @property
     def n_elite(self) -> int:
