@@ -151,7 +151,7 @@ FILE_CASES = [
     ("empty name", doc(put("name", "")), "name: expected a non-empty string"),
     ("name not a string", doc(put("name", 7)), "name: expected a non-empty string"),
     ("name too long", doc(put("name", "n" * 201)), "name: at most 200 characters"),
-    ("name with a newline", doc(put("name", "a\nb")), "control characters"),
+    ("name with a newline", doc(put("name", "a\nb")), "not a valid instance name"),
     ("unknown top-level field", doc(put("colour", 1)), "unknown field 'colour'"),
     ("base a list", doc(put("base", [0, 0])), "base: expected an object"),
     ("base missing y", doc(drop("base", "y")), "base.y: missing field"),
@@ -792,7 +792,7 @@ FRESH_FILE_CASES = [
     ("base empty", doc(put("base", {})), r"base\.x: missing field"),
     ("base x NaN", tok("base", "x", "NaN"), "NaN is not a valid number"),
     ("base with z", doc(put("base", "z", 0.0)), "base: unknown field 'z'"),
-    ("name with a tab", doc(put("name", "a\tb")), "control characters"),
+    ("name with a tab", doc(put("name", "a\tb")), "not a valid instance name"),
     ("name null", doc(put("name", None)), "name: expected a non-empty string"),
     ("format null", doc(put("format", None)), "format: expected"),
     ("meta a string", doc(put("meta", "notes")), "meta: expected an object"),
@@ -810,10 +810,10 @@ CASES += [
 ]
 
 CASES += [
-    Case("fresh: good run", "unicode name", SOLVE, 0, "restored .* \\(feasible\\)",
+    # names are one safe pattern (ASCII letters, digits, '.', '_', '-'): a name is never a path
+    Case("fresh: refused", "unicode name", SOLVE, 2, "not a valid instance name",
          files={"i.json": doc(put("name", UNICODE))},
-         check=lambda t: json.loads((t / "o.json").read_text(encoding="utf-8"))["instance"]
-         == UNICODE),
+         check=lambda t: not (t / "o.json").exists()),
     Case("fresh: good run", "CRLF line ends", SOLVE, 0, "restored",
          files={"i.json": json.dumps(BASE, indent=1).replace("\n", "\r\n")}, check=_feasible),
     Case("fresh: good run", "uav missing: the paper's UAV", SOLVE, 0, "restored",
