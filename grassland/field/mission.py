@@ -7,24 +7,35 @@ next circles of that order, so no circle is sown twice. A stop is flown from the
 area's slice nearer to where the UAV comes from.
 
 QGroundControl plan (``fileType: "Plan"``, ``version: 1``, ``mission.version: 2``), one per trip,
-MAVLink commands as ``SimpleItem`` s at the profile's altitude above take-off (frame 3,
-``MAV_FRAME_GLOBAL_RELATIVE_ALT``; frame 2, ``MAV_FRAME_MISSION``, for the DO commands)::
+MAVLink commands (common message set) as ``SimpleItem`` s at the profile's altitude above take-off
+(frame 3, ``MAV_FRAME_GLOBAL_RELATIVE_ALT``; frame 2, ``MAV_FRAME_MISSION``, for the others)::
 
     22  NAV_TAKEOFF           at the base
-    per stop (area):
-    16  NAV_WAYPOINT          first circle of the stop, no hold
-    183 DO_SET_SERVO          seed gate open   (servo_channel, servo_open_pwm)
-    per circle:
-    16  NAV_WAYPOINT          circle centre, hold = seed of the circle x seeding_time_s_per_kg
+    178 DO_CHANGE_SPEED       ground speed = the profile's cruise speed (runs as take-off starts)
+    183 DO_SET_SERVO          seed gate closed (a known state before the first hop)
+    per unit circle:
+    16  NAV_WAYPOINT          circle centre, no hold (a delay follows: the copter stops)
+    183 DO_SET_SERVO          seed gate closed (runs as this hop starts: ends the previous sowing)
+    93  NAV_DELAY             param 1 = the circle's seed kg x seeding_time_s_per_kg, seconds
+    183 DO_SET_SERVO          seed gate open (runs as the delay starts: on arrival)
     203 DO_DIGICAM_CONTROL    one photo of the circle (param 5 = 1: shoot)
-    183 DO_SET_SERVO          seed gate closed (servo_channel, servo_closed_pwm)
     16  NAV_WAYPOINT          back over the base
+    183 DO_SET_SERVO          seed gate closed
     21  NAV_LAND              at the base
+
+Why this order (ArduPilot semantics, docs/field.md "QGroundControl plan"): ``AP_Mission`` runs the
+DO items that follow a NAV item while that NAV item is active, from its start; so a DO placed after
+a waypoint fires as the UAV leaves for it, and a DO placed after ``NAV_DELAY`` fires when the UAV
+has stopped. ``NAV_DELAY`` keeps its seconds as a float (``Navigation_Delay_Command.seconds``,
+counted in milliseconds by ``do_nav_delay``), whereas a waypoint's hold is stored in whole seconds
+(``cmd.p1``, uint16) and would drop 0.29 s to 0. A ``NAV_DELAY`` of 0 s or less means "until a UTC
+time of day" to ArduPilot, so the delay is never below 1 ms.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -41,8 +52,11 @@ from .trips import Trip
 PLAN_FORMAT = "grassland-field-plan/1"
 
 MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_DELAY = 93
+MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_CMD_DO_SET_SERVO = 183
 MAV_CMD_DO_DIGICAM_CONTROL = 203
 FRAME_MISSION = 2
@@ -162,6 +176,12 @@ def _item(seq: int, command: int, frame: int, params: Sequence[Any]) -> dict[str
     return item
 
 
+def sowing_delay_s(seconds: float) -> float:
+    """A ``NAV_DELAY`` duration: rounded up to the millisecond ArduPilot counts in, never below
+    1 ms (0 or less would be read as a UTC time of day)."""
+    return max(0.001, math.ceil(seconds * 1000.0 - 1e-6) / 1000.0)
+
+
 def qgc_plan(plan: TripPlan, model: FieldModel) -> dict[str, Any]:
     """The QGroundControl plan of one trip (format in the module docstring)."""
     p = model.profile
@@ -169,32 +189,40 @@ def qgc_plan(plan: TripPlan, model: FieldModel) -> dict[str, Any]:
     base_lon, base_lat = model.site.base_lonlat
     items: list[dict[str, Any]] = []
 
-    def nav(command: int, lonlat: Sequence[float], hold: float = 0.0) -> None:
+    def nav(command: int, lonlat: Sequence[float]) -> None:
         lon, lat = float(lonlat[0]), float(lonlat[1])
         items.append(
             _item(
                 len(items) + 1,
                 command,
                 FRAME_GLOBAL_RELATIVE_ALT,
-                [round(hold, 2), 0, 0, None, round(lat, 8), round(lon, 8), alt],
+                [0, 0, 0, None, round(lat, 8), round(lon, 8), alt],
             )  # fmt: skip
         )
 
     def do(command: int, params: Sequence[float]) -> None:
         items.append(_item(len(items) + 1, command, FRAME_MISSION, params))
 
+    def gate(pwm: int) -> None:
+        do(MAV_CMD_DO_SET_SERVO, [p.servo_channel, pwm, 0, 0, 0, 0, 0])
+
     nav(MAV_CMD_NAV_TAKEOFF, (base_lon, base_lat))
+    # param 1 = 1: ground speed; param 3 = -1: throttle unchanged
+    do(MAV_CMD_DO_CHANGE_SPEED, [1, p.cruise_speed_m_s, -1, 0, 0, 0, 0])
+    gate(p.servo_closed_pwm)
     for stop in plan.stops:
         lonlat = model.site.to_lonlat(stop.circles)
         area = model.site.areas[stop.area]
-        hold = p.seed_kg(area.degradation) * p.seeding_time_s_per_kg
-        nav(MAV_CMD_NAV_WAYPOINT, lonlat[0])
-        do(MAV_CMD_DO_SET_SERVO, [p.servo_channel, p.servo_open_pwm, 0, 0, 0, 0, 0])
+        delay = sowing_delay_s(p.seed_kg(area.degradation) * p.seeding_time_s_per_kg)
         for ll in lonlat:
-            nav(MAV_CMD_NAV_WAYPOINT, ll, hold)
+            nav(MAV_CMD_NAV_WAYPOINT, ll)
+            gate(p.servo_closed_pwm)
+            items.append(_item(len(items) + 1, MAV_CMD_NAV_DELAY, FRAME_MISSION,
+                               [delay, -1, -1, -1, 0, 0, 0]))  # fmt: skip
+            gate(p.servo_open_pwm)
             do(MAV_CMD_DO_DIGICAM_CONTROL, [0, 0, 0, 0, 1, 0, 0])
-        do(MAV_CMD_DO_SET_SERVO, [p.servo_channel, p.servo_closed_pwm, 0, 0, 0, 0, 0])
     nav(MAV_CMD_NAV_WAYPOINT, (base_lon, base_lat))
+    gate(p.servo_closed_pwm)
     nav(MAV_CMD_NAV_LAND, (base_lon, base_lat))
     return {
         "fileType": "Plan",

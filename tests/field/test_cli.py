@@ -17,15 +17,14 @@ from grassland import evaluate, read_instance
 from grassland.app.cli import main
 from grassland.core.solution import read_plan
 from grassland.field.mission import (
-    MAV_CMD_DO_DIGICAM_CONTROL,
-    MAV_CMD_DO_SET_SERVO,
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_TAKEOFF,
-    MAV_CMD_NAV_WAYPOINT,
     read_qgc_plan,
 )
 from grassland.field.profiles import profile_from_dict
 from grassland.field.synthetic import random_site
+
+from .mavlink_reader import fly
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples" / "field").glob("*.geojson"))
@@ -74,17 +73,28 @@ def _check_outputs(out: Path, until_done: bool, profile_name: str = "agras-t40")
         assert plan["mission"]["version"] == 2
         commands = [it["command"] for it in items]
         assert commands[0] == MAV_CMD_NAV_TAKEOFF and commands[-1] == MAV_CMD_NAV_LAND
-        assert commands.count(MAV_CMD_DO_DIGICAM_CONTROL) == trip["restored"]
-        assert commands.count(MAV_CMD_DO_SET_SERVO) == 2 * len(trip["areas"])
-        holds = [it for it in items if it["command"] == MAV_CMD_NAV_WAYPOINT and it["params"][0]]
-        assert len(holds) == trip["restored"]  # one sowing hold per unit circle
+        # what an ArduPilot copter does with it, read back by an independent reader
+        flight = fly(items, profile.servo_channel, profile.servo_open_pwm)
+        assert flight.open_while_moving == 0 and flight.lost_holds == 0
+        assert flight.speed_m_s == profile.cruise_speed_m_s
+        assert flight.photos == trip["restored"]
+        assert len(flight.open_s_at) == trip["restored"]  # one sowing per unit circle
         alts = {it["params"][6] for it in items if it["frame"] == 3}
         assert alts == {profile.altitude_m}
-        # every sowing waypoint lies inside an area of the trip
-        trip_polys = [polygons[a].buffer(1e-7) for a in trip["areas"]]
-        for it in holds:
-            pt = Point(it["params"][5], it["params"][4])
-            assert any(poly.contains(pt) for poly in trip_polys)
+        # the seed sown in each area, from the .plan items alone, is the plan's sigma x q
+        trip_polys = {a: polygons[a].buffer(1e-7) for a in trip["areas"]}
+        sown = dict.fromkeys(trip["areas"], 0.0)
+        for lat, lon, seconds in flight.open_s_at:
+            inside = [a for a, poly in trip_polys.items() if poly.contains(Point(lon, lat))]
+            assert len(inside) == 1  # every sowing stop lies inside an area of the trip
+            sown[inside[0]] += (
+                seconds / profile.seeding_time_s_per_kg if (profile.seeding_time_s_per_kg) else 1.0
+            )
+        q = {a["id"]: a["seed_kg_per_circle"] for a in summary["areas"]}
+        for area_id, s in zip(trip["areas"], trip["sigma"], strict=True):
+            want = s * q[area_id] if profile.seeding_time_s_per_kg else s
+            one = q[area_id] if profile.seeding_time_s_per_kg else 1.0
+            assert abs(sown[area_id] - want) <= one, (area_id, sown[area_id], want)
         assert Path(f"{stem}.png").read_bytes().startswith(PNG)
     assert (out / "map.png").read_bytes().startswith(PNG)
     stops = [f for f in route["features"] if f["properties"]["kind"] == "stop"]
