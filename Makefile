@@ -31,6 +31,8 @@ $(UV): tools/uv-requirements.txt
 # --locked: fails (instead of silently re-resolving) when pyproject.toml and uv.lock disagree
 $(STAMP): pyproject.toml uv.lock $(UV)
 	$(UV_ENV) $(UV) sync --quiet --locked --extra dev --python $(PYTHON)
+	@# numba compiles each kernel once per machine, here, not in a user's first solve or run
+	$(BIN)/python -m grassland.app.compile -q
 	touch $(STAMP)
 
 # refresh the lock from the newest releases pyproject.toml admits; commit it on its own, with the reason
