@@ -5,13 +5,16 @@ a cheap tour search, both heuristics) and hands it to :func:`solve` here, whose 
 MILP + outer approximation of :mod:`grassland.formulations.solve` (``method="milp"``) or the
 labelling search of :mod:`grassland.formulations.labelling` (``method="labelling"``). The default
 ``"auto"`` takes the MILP (the paper's model, Eq. 12) up to ``AUTO_MILP_MAX_N`` areas, where it
-proves optima in seconds, and the labelling search above that (10-500 times faster from N = 12 on;
-the MILP again beyond the labelling's ``MAX_AREAS``). ``formulations`` never
+proves optima in seconds, and the labelling search above that (10-500 times faster from N = 12 on)
+up to the labelling's ``MAX_AREAS``; beyond, ``ngroute``: the incumbent under the ng-route
+Lagrangian bound of :mod:`grassland.formulations.ngroute` (valid at any N; the MILP's bound is
+weak there). ``formulations`` never
 imports ``heuristics``: the incumbent travels as a plain ``(tour, sigma)`` argument.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -22,7 +25,7 @@ from grassland.core.errors import InputError
 from grassland.core.instance import Instance
 from grassland.core.result import ExactStats, Result
 
-METHODS = ("milp", "labelling", "auto")
+METHODS = ("milp", "labelling", "ngroute", "auto")
 #: ``method="auto"`` uses the MILP up to this many restorable areas, the labelling search above.
 AUTO_MILP_MAX_N = 8
 
@@ -64,7 +67,63 @@ def _auto_method(inst: Instance) -> str:
     """The method ``auto`` picks for ``inst`` (see the module docstring)."""
     if inst.n <= AUTO_MILP_MAX_N:
         return "milp"
-    return "labelling" if inst.n <= MAX_AREAS else "milp"
+    return "labelling" if inst.n <= MAX_AREAS else "ngroute"
+
+
+def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, threads: int,
+                   memory_limit_gb: float) -> Result:
+    """The incumbent (handed in, or the exact allocation of the nearest-neighbour tours) under
+    the tighter of the ng-route Lagrangian bound (:mod:`grassland.formulations.ngroute`) and the
+    every-tour relaxation; ``optimal`` when the plan meets the bound, ``time_limit`` when the
+    bound was cut short, ``feasible`` otherwise (both bounds, no proof)."""
+    from grassland.formulations.labelling import _check_plan, _internal_incumbent
+    from grassland.formulations.ngroute import ng_upper_bound
+    from grassland.formulations.relaxation import global_upper_bound
+
+    start = time.perf_counter()
+    deadline = math.inf if left is None else start + left
+    best: Plan | None = None
+    best_units, rejected = -1, 0
+    for cand in (incumbent, _internal_incumbent(inst)):
+        if cand is None:
+            continue
+        tour, sigma = np.asarray(cand[0], dtype=np.int64), np.asarray(cand[1], dtype=np.int64)
+        units = _check_plan(inst, tour, sigma)
+        if units is None:
+            rejected += 1
+        elif units > best_units:
+            best, best_units = (tour, sigma), units
+    relax = global_upper_bound(inst)
+    stats: dict[str, Any] = {"method": "ngroute", "incumbent_rejected": rejected,
+                             "relaxation_bound": relax.bound}
+    upper, source = relax.bound, "relaxation"
+    status = "feasible"
+    if relax.status == "infeasible" and best is None:
+        return Result(tour=None, sigma=None, runtime_s=time.perf_counter() - start,
+                      stats={**stats, "upper_bound_source": source},
+                      exact=ExactStats("infeasible", None, None, "ngroute"))
+    if upper is None or best is None or best_units < upper:
+        ng = ng_upper_bound(inst, threads=threads, deadline=deadline,
+                            max_bytes=int(min(memory_limit_gb, 12.0) * 2**30 / 2))
+        stats.update(ng_bound=ng.bound, ng_lambda=ng.lam, ng_memory=ng.neighbours,
+                     ng_evaluations=len(ng.evaluations), ng_s=round(ng.seconds, 3),
+                     ng_final_bins=max((e["bins"] for e in ng.evaluations), default=None))
+        if ng.bound is not None and (upper is None or ng.bound < upper):
+            upper, source = ng.bound, "ngroute"
+        if time.perf_counter() > deadline:
+            status = "time_limit"
+    if best is not None and upper is not None and upper < best_units:
+        raise RuntimeError(f"ngroute: bound {upper} below a feasible plan on {inst.name}")
+    if best is not None and upper == best_units:
+        status = "optimal"
+    stats["upper_bound_source"] = source
+    return Result(
+        tour=None if best is None else best[0],
+        sigma=None if best is None else best[1],
+        runtime_s=time.perf_counter() - start,
+        stats=stats,
+        exact=ExactStats(status, upper, None if best is None else best_units, "ngroute"),
+    )
 
 
 def solve(
@@ -115,6 +174,12 @@ def solve(
         "incumbent_restored": None if incumbent is None else int(incumbent[1].sum()),
         "incumbent_s": t_inc,
     }
+    if method == "ngroute":
+        result = _solve_ngroute(inst, incumbent, left, opts["threads"],
+                                float(opts["memory_limit_gb"]))
+        result.stats = {**base_stats, **result.stats}
+        result.runtime_s = time.perf_counter() - start
+        return result
     if method == "labelling":
         from grassland.formulations.labelling import solve_labelling
 

@@ -42,7 +42,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n", type=int, default=None, help="only the instances with this N")
     p.add_argument("--time-limit", type=float, default=600.0, help="seconds per instance")
     p.add_argument("--threads", type=int, default=1, help="HiGHS threads (1: reproducible)")
-    p.add_argument("--method", default="milp", help="milp (default), labelling or auto")
+    p.add_argument("--method", default="milp", help="milp (default), labelling, ngroute or auto")
     p.add_argument("--rescore", action="store_true",
                    help="re-score and rewrite every reference file of --out-dir; solve nothing")
     p.add_argument("--instances-dir", type=Path, default=Path("instances"))
@@ -268,8 +268,8 @@ def command(args: argparse.Namespace) -> int:
         raise InputError(f"--time-limit: must be > 0, got {args.time_limit}")
     if args.threads < 1:
         raise InputError(f"--threads: must be >= 1, got {args.threads}")
-    if args.method not in ("milp", "labelling", "auto"):
-        raise InputError(f"--method: expected milp, labelling or auto, got {args.method!r}")
+    if args.method not in ("milp", "labelling", "ngroute", "auto"):
+        raise InputError(f"--method: one of milp, labelling, ngroute, auto; got {args.method!r}")
     files = instance_files(args.instances_dir, args.set, args.n)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"--out-dir: {out_dir} is not a folder")
