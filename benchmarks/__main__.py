@@ -24,7 +24,7 @@ from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.generator import generate
 
 PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits", "scale", "readings",
-         "startup")
+         "startup", "frontier")
 
 
 def bench_evaluator(out_dir: Path, quick: bool = False) -> pd.DataFrame:
