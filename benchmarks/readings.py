@@ -74,10 +74,51 @@ READINGS: dict[str, dict[str, Any]] = {  # in the order they are run
     "R4": {**R1, "infeasible": "reject", "redraws": 3},
 }
 
+
+def factorial_name(reading: dict[str, Any]) -> str:
+    """The code of a factorial reading (issue 24): selection T(ournament) / U (truncation), MRELS
+    on B(est so far) / E(very tour), model C(arried) / F(resh per tour), infeasible b(oundary) /
+    p(enalty); suffix ``i`` for ``ils_budget=iterations``, ``h`` for ``ha_loop=full``."""
+    return ("T" if reading["selection"] == "tournament" else "U") + (
+        "B" if reading["mrels_on"] == "best" else "E") + (
+        "C" if reading["pbil_model"] == "carried" else "F") + (
+        "b" if reading["infeasible"] == "boundary" else "p") + (
+        "i" if reading["ils_budget"] == "iterations" else "") + (
+        "h" if reading["ha_loop"] == "full" else "")  # fmt: skip
+
+
+def _factorial() -> dict[str, dict[str, Any]]:
+    """The factorial of issue 24, from the paper-literal corner (tournament, MRELS on the best so
+    far): selection x mrels_on x pbil_model x infeasible (boundary, penalty: the two repairs
+    that are not degenerate on every corner measured) x ils_budget, with ``ha_loop=sampled``
+    (32), plus ``ha_loop=full`` at the four paper-literal corners (``ils_budget=pbil``): 36."""
+    out: dict[str, dict[str, Any]] = {}
+    for sel in ("tournament", "truncation"):
+        for mrels_on in ("best", "tour"):
+            for model in ("carried", "per_tour"):
+                for inf in ("boundary", "penalty"):
+                    for ils in ("pbil", "iterations"):
+                        r = {**TODAY, "selection": sel, "mrels_on": mrels_on, "pbil_model": model,
+                             "infeasible": inf, "ils_budget": ils}  # fmt: skip
+                        out[factorial_name(r)] = r
+    for model in ("carried", "per_tour"):
+        for inf in ("boundary", "penalty"):
+            r = {**TODAY, "selection": "tournament", "mrels_on": "best", "pbil_model": model,
+                 "infeasible": inf, "ils_budget": "pbil", "ha_loop": "full"}  # fmt: skip
+            out[factorial_name(r)] = r
+    return out
+
+
+#: The factorial readings (issue 24); the ones equal to a reading above share its runs.
+FACTORIAL = _factorial()
+READINGS.update(FACTORIAL)
+#: A field a reading does not name has its default (``mrels_on`` is newer than R0-R9).
+FIELD_DEFAULTS: dict[str, Any] = {"mrels_on": "tour"}
+
 #: Which reading fields each algorithm depends on (the others cannot change its result).
 _PBIL = ("infeasible", "redraws", "selection")
 DEPENDS: dict[str, tuple[str, ...]] = {
-    "chapbilm": (*_PBIL, "pbil_model", "ha_loop"),
+    "chapbilm": (*_PBIL, "pbil_model", "ha_loop", "mrels_on"),
     "chapbil": (*_PBIL, "pbil_model", "ha_loop"),
     "chails": ("ils_budget", "ha_loop"),
     "ha-pbilm": (*_PBIL, "ha_loop"),
@@ -94,7 +135,7 @@ FIELDS = ("reading", "instance", "side", "algorithm", "run", "seed", "restored",
 
 def effective(alg: str, reading: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
     """The part of ``reading`` that ``alg`` depends on (runs with equal parts are equal)."""
-    return tuple((k, reading.get(k)) for k in DEPENDS[alg])
+    return tuple((k, reading.get(k, FIELD_DEFAULTS.get(k))) for k in DEPENDS[alg])
 
 
 def _run_one(job: tuple[str, str, dict[str, Any], int, int]) -> dict[str, Any]:
