@@ -52,6 +52,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--uavs", type=int, default=1, metavar="K",
         help="UAVs flying the trips at once (longest trip first); reports the makespan",
     )  # fmt: skip
+    plan.add_argument(
+        "--wind", default=None, metavar="SPEED,FROM_DEG",
+        help="wind speed (m/s) and the direction it blows from (degrees clockwise from north): "
+        "the planning charges every leg at the worst ground speed, the report costs each leg "
+        "at its own (default: calm)",
+    )  # fmt: skip
     plan.add_argument("--seed", type=int, default=0, help="seed of the algorithm (default 0)")
     plan.add_argument(
         "--time-limit", type=float, default=None, metavar="T",

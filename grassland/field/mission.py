@@ -46,7 +46,7 @@ import shapely
 from grassland import Evaluation, InputError, Instance, evaluate
 
 from .geo import split_antimeridian
-from .model import FieldModel
+from .model import FieldModel, Flown, flown_energy, wind_vector
 from .trips import Trip
 
 PLAN_FORMAT = "grassland-field-plan/1"
@@ -91,6 +91,8 @@ class TripPlan:
     stops: tuple[Stop, ...]
     flight_time_s: float
     path: np.ndarray  # the waypoint path in local metres, base first and last
+    flown: Flown  # the waypoint path's energy at the actual mass, stop-and-go, in the wind
+    tolerable_wind_m_s: float  # the largest wind from any direction the trip stays feasible in
     uav: int = 1
 
     @property
@@ -136,6 +138,10 @@ def build_trip_plans(model: FieldModel, trips: Sequence[Trip]) -> list[TripPlan]
             spent += leg + work
             stops.append(Stop(i, s, np.asarray(block), model.kg(load), leg, work, spent))
         path.append(np.zeros(2))
+        flown_stops = [
+            (st.circles, model.profile.seed_kg(areas[st.area].degradation)) for st in stops
+        ]
+        flown = flown_energy(model.profile, flown_stops, model.wind)
         out.append(
             TripPlan(
                 number=number,
@@ -145,11 +151,41 @@ def build_trip_plans(model: FieldModel, trips: Sequence[Trip]) -> list[TripPlan]
                 sigma=sigma,
                 evaluation=ev,
                 stops=tuple(stops),
-                flight_time_s=model.trip_time_s(inst, tour, sigma),
+                flight_time_s=flown.time_s,
                 path=np.array(path),
+                flown=flown,
+                tolerable_wind_m_s=tolerable_wind(model, flown_stops),
             )
         )
     return out
+
+
+#: Wind directions tried for the worst case (every 10 degrees).
+WIND_DIRECTIONS = tuple(range(0, 360, 10))
+
+
+def tolerable_wind(model: FieldModel, stops: Sequence[tuple[np.ndarray, float]]) -> float:
+    """The largest wind speed (m/s, 0.1 m/s steps down) at which the trip's flown energy stays
+    within the usable battery from every direction tried, at most the profile's wind limit
+    (or the cruise speed); 0 when it does not fit even in calm air."""
+    p = model.profile
+    top = p.max_wind_m_s if p.max_wind_m_s is not None else p.cruise_speed_m_s
+
+    def fits(w: float) -> bool:
+        return all(
+            flown_energy(p, stops, wind_vector(w, d)).total_j <= model.battery
+            for d in WIND_DIRECTIONS
+        )
+
+    if not fits(0.0):
+        return 0.0
+    if fits(top):
+        return top
+    lo, hi = 0.0, top
+    while hi - lo > 0.05:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    return math.floor(lo * 10.0) / 10.0
 
 
 def model_path_m(plan: TripPlan, model: FieldModel) -> float:

@@ -17,10 +17,26 @@ unit circle's seed at degradation 0):
 - ``battery_capacity = battery_j (1 - battery_reserve)``.
 
 ``tests/field/test_model.py`` checks the core evaluator against the SI formula written out.
+
+Power model ``"hover"`` (the ``agras-t40`` profile): sowing, photo and the stop-and-go hop between
+two circles are charged at hover power at the mass flown. The core's per-circle work is a constant,
+so the planning charges it at ``P(M + S)``, where ``S`` is a take-off seed cap the core instance
+enforces (its ``seed_capacity``): no trip carries more, so that charge is an upper bound of the
+work at the actual, falling mass. ``S`` is the most seed a trip could carry if it did nothing but
+sow at the base (:func:`seed_cap_kg`), so the cap never removes a plan the battery allows.
+:func:`flown_energy` is the energy of the waypoint path itself, every phase at its actual mass,
+every hop a stop-and-go, every leg at its ground speed in the wind.
+
+Wind (``--wind SPEED,FROM``): the planning charges every leg at the speed ``v - W^2 / v`` of a
+leg flown out and back along the wind (``wind_charge="round-trip"``); :func:`flown_energy` then
+costs each leg at its own ground speed and heading, and where a trip does not fit, the plan is
+made again charging every leg into a headwind, ``v - W`` (``"worst"``), feasible from any
+direction.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -41,17 +57,31 @@ class FieldModel:
 
     site: Site
     profile: UAVProfile
+    wind_m_s: float = 0.0  # planning wind (worst case over the directions)
+    wind_from_deg: float = 0.0  # where it comes from, for the flown energy of each leg
+    # how the planning charges the wind: "round-trip" (every leg at the mean speed of a leg flown
+    # out into a headwind and back, v - W^2 / v) or "worst" (every leg into a headwind, v - W)
+    wind_charge: str = "round-trip"
     uav: UAV = field(init=False)
     seeding: Seeding = field(init=False)
     battery: float = field(init=False)
     seed_capacity: float | None = field(init=False)
     restorable: tuple[int, ...] = field(init=False)  # indices into site.areas
     skipped: tuple[tuple[int, str], ...] = field(init=False)
+    work_power_w: float | None = field(init=False)  # "hover": the planning's work power
+    seed_cap_kg: float | None = field(init=False)  # the take-off seed the planning allows
 
     def __post_init__(self) -> None:
         p = self.profile
         q0 = p.seed_kg_per_circle
         set_ = object.__setattr__
+        if not 0.0 <= self.wind_m_s < p.cruise_speed_m_s:
+            raise InputError(
+                f"--wind: {self.wind_m_s:g} m/s is not below the cruise speed "
+                f"{p.cruise_speed_m_s:g} m/s: the UAV cannot make headway"
+            )
+        v, w = p.cruise_speed_m_s, self.wind_m_s
+        speed = v - w if self.wind_charge == "worst" else v - w * w / v
         set_(
             self,
             "uav",
@@ -59,20 +89,29 @@ class FieldModel:
                 mass=p.mass_kg / q0,
                 gravity=p.gravity_m_s2,
                 air_density=p.air_density_kg_m3,
-                rotor_area=p.rotor_area_m2 * (p.cruise_speed_m_s * p.power_efficiency) ** 2 / q0**3,
+                rotor_area=p.rotor_area_m2 * (speed * p.power_efficiency) ** 2 / q0**3,
                 rotors=p.rotors,
             ),
         )
-        set_(
-            self,
-            "seeding",
-            Seeding(
-                eta=p.seeding_energy_j_per_kg * q0, gamma=p.gamma, photo_energy=p.photo_energy_j
-            ),
-        )
-        set_(self, "battery", p.usable_energy_j)
-        set_(self, "seed_capacity", None if p.hopper_kg is None else p.hopper_kg / q0)
         lo, hi = RESTORABLE
+        cap = p.hopper_kg
+        if p.power_model == "hover":
+            qmax = max(
+                (p.seed_kg(a.degradation) for a in self.site.areas if lo <= a.degradation <= hi),
+                default=p.seed_kg(hi),
+            )
+            cap = seed_cap_kg(p, qmax)
+            work = p.power_w(p.mass_kg + cap)
+            set_(self, "work_power_w", work)
+            eta = work * p.seeding_time_s_per_kg
+            photo = work * circle_overhead_s(p)
+        else:
+            set_(self, "work_power_w", None)
+            eta, photo = p.seeding_energy_j_per_kg, p.photo_energy_j
+        set_(self, "seed_cap_kg", cap)
+        set_(self, "seeding", Seeding(eta=eta * q0, gamma=p.gamma, photo_energy=photo))
+        set_(self, "battery", p.usable_energy_j)
+        set_(self, "seed_capacity", None if cap is None else cap / q0)
         keep = tuple(
             i for i, a in enumerate(self.site.areas) if lo <= a.degradation <= hi and a.capacity > 0
         )
@@ -88,6 +127,11 @@ class FieldModel:
             )
         set_(self, "restorable", keep)
         set_(self, "skipped", tuple(self.site.skipped) + out)
+
+    @property
+    def wind(self) -> np.ndarray:
+        """The wind as an (east, north) vector, m/s."""
+        return wind_vector(self.wind_m_s, self.wind_from_deg)
 
     @property
     def mass_unit_kg(self) -> float:
@@ -144,9 +188,145 @@ class FieldModel:
         seed_kg = self.kg(float((inst.q[tour] * sigma).sum()))
         return (
             legs / p.cruise_speed_m_s
-            + float(sigma.sum()) * p.photo_time_s
+            + float(sigma.sum()) * circle_overhead_s(p)
             + (seed_kg * p.seeding_time_s_per_kg)
         )
+
+
+def circle_overhead_s(p: UAVProfile) -> float:
+    """Time per unit circle besides sowing: the photo pause, plus (with an acceleration) the
+    stop-and-go hop of one circle spacing ``2 r``."""
+    if p.accel_m_s2 is None:
+        return p.photo_time_s
+    return p.photo_time_s + p.hop_time_s(2.0 * p.circle_radius_m)
+
+
+def seed_cap_kg(p: UAVProfile, qmax: float) -> float:
+    """The take-off seed cap ``S`` of the ``hover`` model: the root of
+    ``S = qmax * E / (P(M + S) * t)``, the seed of the most circles a battery ``E`` could sow at
+    work power ``P(M + S)`` (``t`` = a circle's sowing, photo and hop time) with no transit at
+    all; at most the hopper. Any trip the planner finds under this cap carries no more than ``S``,
+    so the cap only makes the work charge an upper bound, never a tighter limit than the battery."""
+    t = qmax * p.seeding_time_s_per_kg + circle_overhead_s(p)
+    hopper = p.hopper_kg if p.hopper_kg is not None else 1e9
+
+    def excess(cap: float) -> float:
+        return qmax * p.usable_energy_j / (p.power_w(p.mass_kg + cap) * t) - cap
+
+    if excess(hopper) >= 0.0:
+        return hopper
+    lo, hi = 0.0, hopper
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if excess(mid) > 0.0 else (lo, mid)
+    return hi
+
+
+def _power_integral(p: UAVProfile, m0: float, m1: float) -> float:
+    """Mean hover power while the mass falls linearly from ``m0`` to ``m1`` (exact for m^1.5)."""
+    if abs(m0 - m1) < 1e-12:
+        return p.power_w(m0)
+    return p.power_w(1.0) * 0.4 * (m0**2.5 - m1**2.5) / (m0 - m1)
+
+
+def ground_speed(v: float, wind: np.ndarray, heading: np.ndarray) -> float:
+    """Ground speed along the unit vector ``heading`` at airspeed ``v`` in the wind vector
+    ``wind`` (where it blows to); 0 when the crosswind alone exceeds ``v``."""
+    along = float(wind @ heading)
+    cross = float(wind[0] * heading[1] - wind[1] * heading[0])
+    if cross * cross >= v * v:
+        return 0.0
+    return max(0.0, along + math.sqrt(v * v - cross * cross))
+
+
+def wind_vector(speed: float, from_deg: float) -> np.ndarray:
+    """The wind as an (east, north) vector in m/s; ``from_deg`` is where it comes from
+    (meteorological, clockwise from north)."""
+    to = math.radians(from_deg + 180.0)
+    return np.array([speed * math.sin(to), speed * math.cos(to)])
+
+
+@dataclass(frozen=True)
+class Flown:
+    """The energy and time of a waypoint path, every phase at its actual mass (J, s)."""
+
+    transit_j: float  # legs between the base and the areas, and between areas
+    hops_j: float  # stop-and-go hops between the circles of one area
+    sowing_j: float
+    photo_j: float
+    time_s: float
+
+    @property
+    def total_j(self) -> float:
+        return self.transit_j + self.hops_j + self.sowing_j + self.photo_j
+
+    def as_dict(self) -> dict[str, float]:
+        return {
+            "transit": self.transit_j,
+            "hops": self.hops_j,
+            "sowing": self.sowing_j,
+            "photo": self.photo_j,
+            "total": self.total_j,
+        }
+
+
+def flown_energy(
+    p: UAVProfile,
+    stops: Sequence[tuple[np.ndarray, float]],
+    wind: np.ndarray | None = None,
+) -> Flown:
+    """Energy of a trip's waypoint path: ``stops`` are (circles in flying order (n, 2) metres,
+    seed kg per circle), flown from the base at (0, 0) and back. Transit legs cost ``d / g``
+    seconds at hover power (``g`` the ground speed along the leg; cruise is costed at hover
+    power, an upper estimate), plus, with an acceleration, the speed-up and braking at each
+    end (``v / a``: every waypoint is a stop); hops between circles are stop-and-go
+    (:meth:`UAVProfile.hop_time_s`); sowing at the falling mass; photo at the mass after sowing.
+    With the ``constant`` power model the sowing and photo are the profile's constants."""
+    w = np.zeros(2) if wind is None else np.asarray(wind, dtype=float)
+    load = sum(len(c) * q for c, q in stops)
+    transit = hops = sowing = photo = time_s = 0.0
+    here = np.zeros(2)
+    hover = p.power_model == "hover"
+
+    def move(to: np.ndarray, mass: float, within: bool) -> tuple[float, float]:
+        d = float(np.hypot(*(to - here)))
+        if d == 0.0:
+            return 0.0, 0.0
+        g = ground_speed(p.cruise_speed_m_s, w, (to - here) / d)
+        if g <= 0.0:
+            return math.inf, math.inf
+        if within or p.accel_m_s2 is None:
+            # a hop: stop-and-go at the ground speed (a constant-speed leg without accel)
+            t = d / g if p.accel_m_s2 is None else (
+                d / g + g / p.accel_m_s2 if d >= g * g / p.accel_m_s2
+                else 2.0 * math.sqrt(d / p.accel_m_s2)
+            )  # fmt: skip
+        else:
+            t = d / g + g / p.accel_m_s2
+        return p.power_w(mass) * t, t
+
+    for circles, q in stops:
+        for k, c in enumerate(np.asarray(circles, dtype=float)):
+            e, t = move(c, p.mass_kg + load, within=k > 0)
+            if k > 0:
+                hops += e
+            else:
+                transit += e
+            time_s += t
+            here = c
+            ts = q * p.seeding_time_s_per_kg
+            if hover:
+                sowing += _power_integral(p, p.mass_kg + load, p.mass_kg + load - q) * ts
+                photo += p.power_w(p.mass_kg + load - q) * p.photo_time_s
+            else:
+                sowing += p.seeding_energy_j_per_kg * q
+                photo += p.photo_energy_j
+            load = max(0.0, load - q)
+            time_s += ts + p.photo_time_s
+    e, t = move(np.zeros(2), p.mass_kg + load, within=False)
+    transit += e
+    time_s += t
+    return Flown(transit, hops, sowing, photo, time_s)
 
 
 def si_energy(
@@ -155,11 +335,19 @@ def si_energy(
     loads_kg: Sequence[float],
     sigma: Sequence[int],
     degradations: Sequence[float],
+    work_power_w: float | None = None,
 ) -> float:
-    """The SI energy of one trip written out directly (for tests: no core constants involved)."""
+    """The SI energy of one trip written out directly (for tests: no core constants involved);
+    ``work_power_w``: the planning's work power of a ``hover`` profile (``FieldModel``'s)."""
+    if profile.power_model == "hover":  # the planning's charge: work power at M + the seed cap
+        if work_power_w is None:
+            raise ValueError("power_model 'hover' needs the planning's work power")
+        eta = work_power_w * profile.seeding_time_s_per_kg
+        photo = work_power_w * circle_overhead_s(profile)
+    else:
+        eta, photo = profile.seeding_energy_j_per_kg, profile.photo_energy_j
     work = sum(
-        s * (profile.seeding_energy_j_per_kg * profile.seed_kg(lv) + profile.photo_energy_j)
-        for s, lv in zip(sigma, degradations, strict=True)
+        s * (eta * profile.seed_kg(lv) + photo) for s, lv in zip(sigma, degradations, strict=True)
     )
     flight = sum(
         d / profile.cruise_speed_m_s * profile.power_w(profile.mass_kg + w)

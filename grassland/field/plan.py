@@ -25,7 +25,6 @@ from .mission import (
     TripPlan,
     build_trip_plans,
     dumps,
-    model_path_m,
     qgc_plan,
     route_geojson,
 )
@@ -69,10 +68,57 @@ class _NoPlan(Exception):
     """No feasible plan was found (exit 1, not a user mistake)."""
 
 
+def parse_wind(text: str | None) -> tuple[float, float]:
+    """``--wind SPEED,FROM_DEG``: (m/s, degrees the wind blows from, clockwise from north)."""
+    if text is None:
+        return 0.0, 0.0
+    parts = str(text).split(",")
+    try:
+        speed, from_deg = (float(x) for x in parts)
+    except ValueError:
+        raise InputError(
+            f"--wind: expected SPEED,FROM_DEG (m/s and degrees from north), got {text!r}"
+        ) from None
+    import math
+
+    if not (math.isfinite(speed) and math.isfinite(from_deg)) or speed < 0:
+        raise InputError(f"--wind: speed must be a finite number >= 0, got {text!r}")
+    return speed, from_deg % 360.0
+
+
+def check_limits(model: FieldModel) -> None:
+    """The profile's operating limits, one line each (exit 2): mission altitude, wind and the
+    flight radius (every restorable circle within ``max_radius_m`` of the base)."""
+    import numpy as np
+
+    p = model.profile
+    if p.max_altitude_m is not None and p.altitude_m > p.max_altitude_m:
+        raise InputError(
+            f"profile {p.name}: mission altitude {p.altitude_m:g} m is above its limit of "
+            f"{p.max_altitude_m:g} m (max_altitude_m)"
+        )
+    if p.max_wind_m_s is not None and model.wind_m_s > p.max_wind_m_s:
+        raise InputError(
+            f"--wind: {model.wind_m_s:g} m/s is beyond the {p.name} wind limit of "
+            f"{p.max_wind_m_s:g} m/s (max_wind_m_s): do not fly"
+        )
+    if p.max_radius_m is not None:
+        for i in model.restorable:
+            a = model.site.areas[i]
+            far = float(np.hypot(*np.asarray(a.circles).T).max())
+            if far > p.max_radius_m:
+                raise InputError(
+                    f"area {a.id} reaches {far:.0f} m from the base, beyond the {p.name} flight "
+                    f"radius of {p.max_radius_m:g} m (max_radius_m): move the base or leave the "
+                    "area out"
+                )
+
+
 def _check_flags(args: argparse.Namespace) -> int:
     """Check every flag before any work; returns the memory limit in bytes."""
     from grassland.app import validate
 
+    args.wind_parsed = parse_wind(getattr(args, "wind", None))
     _registry().get(args.algorithm)  # unknown names fail before any work
     if args.uavs < 1:
         raise InputError(f"--uavs: must be >= 1, got {args.uavs}")
@@ -162,11 +208,38 @@ def _plan(args: argparse.Namespace, say: Any, start: float) -> tuple[list[TripPl
     profile = load_profile(args.uav)
     base = parse_base(args.base)
     site = read_site(args.areas, base, profile.circle_radius_m)
-    model = FieldModel(site, profile)
+    speed, from_deg = args.wind_parsed
+    if profile.max_wind_m_s is not None and speed > profile.max_wind_m_s:
+        check_limits(FieldModel(site, profile))  # the other limits first, then the wind's line
+        raise InputError(
+            f"--wind: {speed:g} m/s is beyond the {profile.name} wind limit of "
+            f"{profile.max_wind_m_s:g} m/s (max_wind_m_s): do not fly"
+        )
+    model = FieldModel(site, profile, wind_m_s=speed, wind_from_deg=from_deg)
+    check_limits(model)
     if say is not None and (args.until_done or budget.deadline() is not None):
         cap = sum(model.capacity(i) for i in model.restorable)
         say(f"site packed: {len(model.restorable)} restorable areas, {cap} unit circles "
             f"({time.perf_counter() - start:.1f} s)")  # fmt: skip
+    plans, bound, built = _plan_trips(args, model, say)
+    if speed > 0 and max(pl.flown.total_j for pl in plans) > model.battery:
+        if say is not None:
+            say("a trip does not fit in the wind as flown: planning again into a headwind")
+        model = FieldModel(site, profile, speed, from_deg, wind_charge="worst")
+        plans, bound, built = _plan_trips(args, model, say)
+    runtime = time.perf_counter() - start
+    owner, makespan = assign_lpt([p.flight_time_s for p in plans], args.uavs, profile.turnaround_s)
+    plans = [_with_uav(p, u) for p, u in zip(plans, owner, strict=True)]
+    outcome = _Outcome(model, plans, args, bound, built, makespan, runtime)
+    if say is not None and len(plans) > 1:
+        say(f"writing the files of {len(plans)} trips")
+    return plans, outcome
+
+
+def _plan_trips(
+    args: argparse.Namespace, model: FieldModel, say: Any
+) -> tuple[list[TripPlan], LowerBound | None, int | None]:
+    """The trips of ``model``, built into trip plans (outputs' numbers, flown energy)."""
     algorithm = args.algorithm
     bound = None
     built = None
@@ -187,14 +260,7 @@ def _plan(args: argparse.Namespace, say: Any, start: float) -> tuple[list[TripPl
         check_reachable(model)  # an area out of reach is a user mistake in either mode
         trips = [_single_trip(model, algorithm, args.seed, _solve_limit(0.7))]
         bound = trip_lower_bound(model)
-    runtime = time.perf_counter() - start
-    plans = build_trip_plans(model, trips)
-    owner, makespan = assign_lpt([p.flight_time_s for p in plans], args.uavs, profile.turnaround_s)
-    plans = [_with_uav(p, u) for p, u in zip(plans, owner, strict=True)]
-    outcome = _Outcome(model, plans, args, bound, built, makespan, runtime)
-    if say is not None and len(plans) > 1:
-        say(f"writing the files of {len(plans)} trips")
-    return plans, outcome
+    return build_trip_plans(model, trips), bound, built
 
 
 def _with_uav(plan: TripPlan, uav: int) -> TripPlan:
@@ -242,6 +308,10 @@ def _summary(o: _Outcome) -> dict[str, Any]:
         "crs": model.site.crs,
         "profile": p.name,
         "units": p.units,
+        "power_model": p.power_model,
+        "work_power_W": model.work_power_w,
+        "seed_cap_kg": model.seed_cap_kg,
+        "wind": {"speed_m_s": model.wind_m_s, "from_deg": model.wind_from_deg},
         "mode": "until-done" if args.until_done else "single trip",
         "algorithm": args.algorithm,
         "seed": args.seed,
@@ -268,12 +338,13 @@ def _summary(o: _Outcome) -> dict[str, Any]:
                 "restored": pl.evaluation.restored,
                 "feasible": pl.evaluation.feasible,
                 "energy_J": pl.evaluation.energy_dict(),
+                "flown_energy_J": pl.flown.as_dict(),
+                "tolerable_wind_m_s": pl.tolerable_wind_m_s,
                 "battery_J": model.battery,
                 "seed_kg": pl.seed_kg,
                 "takeoff_mass_kg": p.mass_kg + pl.seed_kg,
                 "flight_time_s": pl.flight_time_s,
                 "path_m": pl.path_m,
-                "model_path_m": model_path_m(pl, model),
                 "planned_by": pl.trip.source,
                 "files": {
                     "plan": f"trip-{pl.number:02d}.plan",
@@ -290,6 +361,7 @@ def _summary(o: _Outcome) -> dict[str, Any]:
             "capacity": total_cap,
             "energy_J": sum(pl.evaluation.total for pl in plans),
             "flight_time_s": sum(pl.flight_time_s for pl in plans),
+            "flown_energy_J": sum(pl.flown.total_j for pl in plans),
         },
         "lower_bound": None
         if bound is None
@@ -425,6 +497,18 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
         print(f"skipped    area {area_id}: {reason}")
     hopper = "no hopper limit" if p.hopper_kg is None else f"hopper {u.mass(p.hopper_kg)}"
     print(f"profile    {p.name} ({p.units}): usable battery {u.energy(model.battery)}, {hopper}")
+    if model.work_power_w is not None and model.seed_cap_kg is not None:
+        print(
+            f"energy     sowing, photo and {p.hop_time_s(2 * p.circle_radius_m):.1f} s "
+            f"stop-and-go hops planned at {model.work_power_w / 1e3:.2f} kW (take-off seed "
+            f"capped at {model.seed_cap_kg:.1f} kg); flown: every phase at its actual mass"
+        )
+    if model.wind_m_s > 0:
+        print(
+            f"wind       {model.wind_m_s:g} m/s from {model.wind_from_deg:g} deg: legs planned "
+            + ("into a headwind" if model.wind_charge == "worst" else "out and back along it")
+            + ", flown at their own ground speeds"
+        )
     total_e = sum(pl.evaluation.total for pl in plans)
     total_t = sum(pl.flight_time_s for pl in plans)
     restored = sum(pl.evaluation.restored for pl in plans)
@@ -440,6 +524,13 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
             f"{u.seed(pl.seed_kg)}, {u.energy(pl.evaluation.total)}, "
             f"{u.time(pl.flight_time_s)}, uav {pl.uav} (feasible, {pl.trip.source})"
         )
+        if u.si:
+            print(
+                f"           flown {u.energy(pl.flown.total_j)} at actual mass (transit "
+                f"{u.energy(pl.flown.transit_j)}, hops {u.energy(pl.flown.hops_j)}, sowing "
+                f"{u.energy(pl.flown.sowing_j)}, photo {u.energy(pl.flown.photo_j)}); "
+                f"tolerates wind up to {pl.tolerable_wind_m_s:.1f} m/s from any direction"
+            )
     print(
         f"total      {restored} of {cap} circles, {u.energy(total_e)}, "
         f"flight time {u.time(total_t)}"
@@ -451,21 +542,20 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
             f"uavs       {args.uavs}: makespan {u.time(o.makespan)} "
             f"(turnaround {p.turnaround_s:g} s between trips)"
         )
-    extra = max(pl.path_m - model_path_m(pl, model) for pl in plans)
-    if extra > 0:
-        # the worst case: every extra metre flown at full take-off mass
-        worst = extra * p.power_w(p.mass_kg + (p.hopper_kg or 0.0)) / p.cruise_speed_m_s
-        reserve = p.battery_j * p.battery_reserve
-        if reserve > 0:
-            verdict = "within" if worst <= reserve else "BEYOND"
-            tail = f"{verdict} the {u.energy(reserve)} reserve"
-        else:
-            tail = "this profile keeps no reserve"
-        line = (
-            f"check      waypoint paths fly up to {extra:.0f} m more than the model's legs "
-            f"(at most {u.energy(worst)}): {tail}"
-        )
-        print(line)
-        if reserve > 0 and worst > reserve:  # the plan stands, but the operator must know
-            print(f"grassland field: warning: {line[11:]}", file=sys.stderr)
+    worst = max(plans, key=lambda pl: pl.flown.total_j)
+    reserve = p.battery_j * p.battery_reserve
+    flown = worst.flown.total_j
+    if flown <= model.battery:
+        tail = "within the usable battery"
+    elif flown <= p.battery_j:
+        tail = f"INTO the {u.energy(reserve)} reserve"
+    else:
+        tail = "BEYOND the battery"
+    line = (
+        f"check      flown paths need at most {u.energy(flown)} (trip {worst.number}, its "
+        f"waypoints at actual mass{', in the wind' if model.wind_m_s else ''}): {tail}"
+    )
+    print(line)
+    if flown > model.battery:  # the plan stands, but the operator must know
+        print(f"grassland field: warning: {line[11:]}", file=sys.stderr)
     print(f"runtime    {o.runtime:.2f} s")

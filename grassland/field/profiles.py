@@ -67,6 +67,13 @@ class UAVProfile:
     seeding_time_s_per_kg: float  # time spent sowing one kg (for flight time)
     photo_time_s: float  # time per unit circle besides sowing: the hop to it and the photo
     turnaround_s: float = 0.0  # battery swap and hopper refill between two trips
+    # "constant": the paper's Eq. 2/6 work energies as given (seeding_energy_j_per_kg,
+    # photo_energy_j); "hover": every phase at hover power at the mass flown then (docs/field.md)
+    power_model: str = "constant"
+    accel_m_s2: float | None = None  # stop-and-go between circles; None: the hop is in photo_time_s
+    max_radius_m: float | None = None  # operating limits, checked before planning; None: none
+    max_wind_m_s: float | None = None
+    max_altitude_m: float | None = None
     servo_channel: int = 9  # autopilot servo output that opens the seed gate
     servo_open_pwm: int = 1900
     servo_closed_pwm: int = 1100
@@ -96,6 +103,17 @@ class UAVProfile:
     def hover_time_s(self, mass_kg: float) -> float:
         """Hover time on a full battery at ``mass_kg`` (checked against the spec sheet)."""
         return self.battery_j / self.power_w(mass_kg)
+
+    def hop_time_s(self, d: float) -> float:
+        """Time of a hop of ``d`` metres from rest to rest: accelerate at ``accel_m_s2`` to the
+        cruise speed (or as far as half the hop allows) and brake again; ``d / v`` without an
+        acceleration."""
+        v, a = self.cruise_speed_m_s, self.accel_m_s2
+        if d <= 0.0:
+            return 0.0
+        if a is None:
+            return d / v
+        return d / v + v / a if d >= v * v / a else 2.0 * math.sqrt(d / a)
 
     def seed_kg(self, degradation: float) -> float:
         """Seed mass of one unit circle at degradation ``l``: ``q(l)`` in kg."""
@@ -131,7 +149,14 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "seeding_time_s_per_kg": (0.0, 1e6, True),
     "photo_time_s": (0.0, 1e6, True),
     "turnaround_s": (0.0, 1e6, True),
+    "accel_m_s2": (0.0, 100.0, False),
+    "max_radius_m": (0.0, 1e6, False),
+    "max_wind_m_s": (0.0, 200.0, False),
+    "max_altitude_m": (0.0, 10_000.0, False),
 }
+#: Fields that may be ``None`` (no limit, not modelled).
+OPTIONAL = frozenset({"hopper_kg", "accel_m_s2", "max_radius_m", "max_wind_m_s", "max_altitude_m"})
+POWER_MODELS = ("constant", "hover")
 #: Integer fields and their ranges (both ends included).
 INTEGER_RANGES: dict[str, tuple[int, int]] = {
     "rotors": (1, 64),
@@ -173,7 +198,7 @@ def _validate(p: UAVProfile) -> None:
     if not isinstance(p.description, str):
         raise InputError(f"{where}: description must be a string")
     for name in RANGES:
-        if name == "hopper_kg" and p.hopper_kg is None:
+        if name in OPTIONAL and getattr(p, name) is None:
             continue
         _in_range(getattr(p, name), name, where)
     for name, (low, high) in INTEGER_RANGES.items():
@@ -182,6 +207,16 @@ def _validate(p: UAVProfile) -> None:
             raise InputError(f"{where}: {name} must be a positive integer, got {value!r}"[:300])
         if not low <= value <= high:
             raise InputError(f"{where}: {name} must be an integer in [{low}, {high}], got {value}")
+    if p.power_model not in POWER_MODELS:
+        raise InputError(
+            f"{where}: power_model must be one of {', '.join(POWER_MODELS)}, got {p.power_model!r}"
+        )
+    if p.power_model == "hover" and (p.seeding_energy_j_per_kg or p.photo_energy_j):
+        raise InputError(
+            f"{where}: with power_model 'hover' the sowing and photo energies come from the hover "
+            "power; set seeding_energy_j_per_kg and photo_energy_j to 0 (or power_model "
+            "'constant' to give them)"
+        )
     if not isinstance(p.units, str) or not p.units:
         raise InputError(f"{where}: units must be a non-empty string")
     if not isinstance(p.sources, Mapping) or not all(
@@ -222,19 +257,23 @@ def _agras_t40() -> UAVProfile:
         circle_radius_m=radius,
         seed_kg_per_circle=seed_rate * math.pi * radius**2,
         gamma=2.0,
-        seeding_energy_j_per_kg=0.0,  # filled below from the working power
+        seeding_energy_j_per_kg=0.0,  # power_model "hover": from the hover power
         photo_energy_j=0.0,
         seeding_time_s_per_kg=2.0,  # a 0.5 kg/s seed gate
-        photo_time_s=2 * radius / cruise + 0.5,  # hop to the next circle + 0.5 s for the photo
+        photo_time_s=0.5,  # the photo pause; the hop to the next circle is costed apart
         turnaround_s=180.0,
     )
-    # Sowing and photographing happen at working mass, at most the full take-off mass: costing
-    # them at full-load hover power is an upper estimate, so a plan errs on the safe side.
-    work_power = base.power_w(mass + hopper)
+    # Every phase is charged at hover power at the mass flown at that moment (power_model
+    # "hover"), and each hop between two circles is a stop-and-go at ArduCopter's default
+    # waypoint acceleration (WPNAV_ACCEL 250 cm/s^2): see docs/field.md, section 2.
     return replace(
         base,
-        seeding_energy_j_per_kg=work_power * base.seeding_time_s_per_kg,
-        photo_energy_j=work_power * base.photo_time_s,
+        photo_time_s=0.5,
+        power_model="hover",
+        accel_m_s2=2.5,
+        max_radius_m=2000.0,
+        max_wind_m_s=6.0,
+        max_altitude_m=30.0,
         sources={
             "mass_kg": f"{T40_SHEET}: total weight 50 kg with battery",
             "rotor_area_m2": f"{T40_SHEET}: 54 in propeller diameter, disc of one rotor",
@@ -262,13 +301,21 @@ def _agras_t40() -> UAVProfile:
                 "restorable range 0.3-0.8 with gamma 2; set it from your seed mix"
             ),
             "gamma": "the paper's exponent of Eq. 3, q = (1 + l)^2",
-            "seeding_energy_j_per_kg": (
-                "hover power at full load (50 + 50 kg: 15.4 kW by the model above) x "
-                "seeding_time_s_per_kg"
-            ),
-            "photo_energy_j": "full-load hover power x photo_time_s",
+            "seeding_energy_j_per_kg": "0: power_model 'hover' derives it (hover power x time)",
+            "photo_energy_j": "0: power_model 'hover' derives it (hover power x time)",
             "seeding_time_s_per_kg": "engineering estimate: a seed gate of 0.5 kg/s",
-            "photo_time_s": "hop of one circle diameter at cruise speed + 0.5 s photo (estimate)",
+            "photo_time_s": "engineering estimate: 0.5 s stopped for the photo",
+            "power_model": "every phase at hover power at the mass flown then (docs/field.md)",
+            "accel_m_s2": (
+                "ArduCopter default WPNAV_ACCEL = 250 cm/s^2 (waypoint acceleration); an 8 m "
+                "hop from rest to rest takes 2 sqrt(8 / 2.5) = 3.58 s"
+            ),
+            "max_radius_m": f"{T40_SHEET}: max operating radius 2000 m (as quoted in issue 27)",
+            "max_wind_m_s": f"{T40_SHEET}: max wind resistance 6 m/s (as quoted in issue 27)",
+            "max_altitude_m": (
+                "engineering choice: 30 m above take-off for a spreading mission (the sheet's "
+                "service ceiling is above sea level, not above take-off, and is not checked)"
+            ),
             "turnaround_s": "engineering estimate: 3 min to swap the battery and refill seed",
         },
     )

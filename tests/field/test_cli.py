@@ -298,10 +298,13 @@ def test_an_area_out_of_reach_is_refused(
     }  # 4 km east
     path = tmp_path / "far.geojson"
     path.write_text(json.dumps(fc))
-    rc, _, stderr = _plan(
-        [str(path), "--base", XILINGOL_BASE, "--out-dir", str(tmp_path / "m"), "--until-done"],
-        capsys,
-    )
+    args = [str(path), "--base", XILINGOL_BASE, "--out-dir", str(tmp_path / "m"), "--until-done"]
+    rc, _, stderr = _plan(args, capsys)  # the T40's 2000 m flight radius says no first
+    assert rc == 2 and "flight radius of 2000 m" in stderr
+    unlimited = tmp_path / "unlimited.json"
+    unlimited.write_text(json.dumps({"format": "grassland-uav-profile/1", "base": "agras-t40",
+                                     "max_radius_m": None}))  # fmt: skip
+    rc, _, stderr = _plan([*args, "--uav", str(unlimited)], capsys)
     assert rc == 2 and "out of reach" in stderr
     assert not (tmp_path / "m").exists()
 

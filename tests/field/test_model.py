@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -46,10 +47,12 @@ def test_core_evaluator_equals_the_si_formula(model: FieldModel) -> None:
         loads = [sum(seeds[t:]) for t in range(len(seeds))] + [0.0]
         pts = [np.zeros(2)] + [np.array(a.centre) for a in areas] + [np.zeros(2)]
         legs = [float(np.hypot(*(b - a))) for a, b in zip(pts[:-1], pts[1:], strict=True)]
-        expected = si_energy(p, legs, loads, list(sigma), [a.degradation for a in areas])
+        degr = [a.degradation for a in areas]
+        expected = si_energy(p, legs, loads, list(sigma), degr, model.work_power_w)
         assert ev.total == pytest.approx(expected, rel=1e-12)
         assert model.kg(ev.loads[0]) == pytest.approx(sum(seeds), rel=1e-12)
-        assert ev.feasible == (expected <= p.usable_energy_j * (1 + 1e-9) and sum(seeds) <= 50.0)
+        cap = model.seed_cap_kg * (1 + 1e-9)
+        assert ev.feasible == (expected <= p.usable_energy_j * (1 + 1e-9) and sum(seeds) <= cap)
 
 
 def test_paper_profile_gives_the_core_constants(model: FieldModel) -> None:
@@ -65,7 +68,8 @@ def test_flight_time(model: FieldModel) -> None:
     inst = model.instance([i], [a.capacity], "t")
     t = model.trip_time_s(inst, np.array([0]), np.array([10]))
     d = float(np.hypot(*a.centre))
+    hop = 2 * math.sqrt(2 * p.circle_radius_m / p.accel_m_s2)  # stop-and-go, never at cruise
     expected = 2 * d / p.cruise_speed_m_s + 10 * (
-        p.photo_time_s + p.seed_kg(a.degradation) * p.seeding_time_s_per_kg
+        p.photo_time_s + hop + p.seed_kg(a.degradation) * p.seeding_time_s_per_kg
     )
     assert t == pytest.approx(expected)

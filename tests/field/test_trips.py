@@ -96,7 +96,7 @@ def test_lower_bound_counts_seed_and_energy() -> None:
     lb = trip_lower_bound(m)
     inst = m.instance(list(m.restorable), [m.capacity(i) for i in m.restorable], "all")
     seed = float((inst.q * inst.cap).sum()) * m.mass_unit_kg
-    assert lb.by_seed == math.ceil(seed / T40.hopper_kg)  # type: ignore[operator]
+    assert lb.by_seed == math.ceil(seed / m.seed_cap_kg)  # type: ignore[operator]
     work = float((inst.unit_energy * inst.cap).sum())
     assert lb.by_energy >= math.ceil(work / m.battery)  # at least the work alone
     assert lb.trips == max(lb.by_energy, lb.by_seed)

@@ -204,7 +204,9 @@ def test_every_range_end_is_accepted_by_the_profile() -> None:
         for value in ([low] if closed else []) + [high]:
             if name == "battery_reserve" and value >= 1.0:
                 continue
-            profile_from_dict({"format": "grassland-uav-profile/1", "base": "agras-t40",
+            # the T40 derives its work energies from the hover power: test those on the paper's
+            base = "paper" if name in {"seeding_energy_j_per_kg", "photo_energy_j"} else "agras-t40"
+            profile_from_dict({"format": "grassland-uav-profile/1", "base": base,
                                name: value})  # fmt: skip
 
 
