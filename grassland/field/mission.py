@@ -333,8 +333,14 @@ def _line_geojson(model: FieldModel, xy: np.ndarray) -> dict[str, Any]:
     if lonlat.shape[0] < 2 or (np.abs(lonlat[:, 0]) <= 180.0).all():
         return {"type": "LineString", "coordinates": _lonlat_list(model, xy)}
     line = split_antimeridian(shapely.LineString(lonlat))
-    data: dict[str, Any] = json.loads(shapely.to_geojson(shapely.set_precision(line, 1e-8)))
+    data: dict[str, Any] = json.loads(shapely.to_geojson(_rfc7946(line)))
     return data
+
+
+def _rfc7946(geom: Any) -> Any:
+    """Rounded to 1e-8 degrees, then exterior rings counter-clockwise and holes clockwise
+    (RFC 7946, section 3.1.6): ``set_precision`` may reverse rings, so orient after it."""
+    return shapely.orient_polygons(shapely.set_precision(geom, 1e-8), exterior_cw=False)
 
 
 def route_geojson(
@@ -367,7 +373,7 @@ def route_geojson(
                     "restored": int(restored.get(i, 0)),
                     "skipped": skipped.get(a.id),
                 },
-                "geometry": json.loads(shapely.to_geojson(shapely.set_precision(geom, 1e-8))),
+                "geometry": json.loads(shapely.to_geojson(_rfc7946(geom))),
             }
         )
     for plan in plans:
@@ -414,6 +420,62 @@ def route_geojson(
                 }
             )
     return {"type": "FeatureCollection", "features": feats}
+
+
+# --- KML / KMZ for DJI's own tools ---------------------------------------------------------------
+
+
+def trip_kml(plan: TripPlan, model: FieldModel) -> str:
+    """One trip as KML 2.2 (simplekml): the areas it sows (polygons), the flight path (a line at
+    the mission altitude above ground) and one point per unit circle with its seed, in WGS 84
+    lon/lat as KML requires. DJI's planning tools (DJI Terra, the Agras remote controller) import
+    KML/KMZ field boundaries and lines; the sowing itself is set up there."""
+    import simplekml
+
+    p = model.profile
+    kml = simplekml.Kml(name=f"{model.site.name} trip {plan.number:02d}")
+    doc = kml.document
+    for stop in plan.stops:
+        area = model.site.areas[stop.area]
+        geom = shapely.transform(area.polygon, lambda xy: model.site.to_lonlat(xy))
+        for poly in getattr(geom, "geoms", [geom]):
+            pol = doc.newpolygon(
+                name=f"area {area.id}: {area.name}",
+                outerboundaryis=_kml_coords(poly.exterior.coords),
+                innerboundaryis=[_kml_coords(r.coords) for r in poly.interiors],
+            )  # fmt: skip
+            pol.description = (
+                f"degradation {area.degradation:g}; {stop.sigma} unit circles this trip"
+            )
+    line = doc.newlinestring(name=f"trip {plan.number:02d} path")
+    line.coords = [
+        (*xy, float(p.altitude_m)) for xy in _kml_coords(model.site.to_lonlat(plan.path))
+    ]
+    line.altitudemode = simplekml.AltitudeMode.relativetoground
+    for stop in plan.stops:
+        area = model.site.areas[stop.area]
+        q = p.seed_kg(area.degradation)
+        for k, (x, y) in enumerate(model.site.to_lonlat(stop.circles), start=1):
+            pt = doc.newpoint(name=f"{area.id}.{k}", coords=_kml_coords([(x, y)]))
+            pt.description = f"area {area.id}, circle {k}: {q:.4f} kg seed"
+    return str(kml.kml())
+
+
+def _kml_coords(coords: Any) -> list[tuple[float, float]]:
+    return [(round(float(x), 8), round(float(y), 8)) for x, y in coords]
+
+
+def kmz_bytes(kml_text: str) -> bytes:
+    """A KMZ: the KML as ``doc.kml`` in a zip (deterministic: fixed timestamp)."""
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        info = zipfile.ZipInfo("doc.kml", date_time=(1980, 1, 1, 0, 0, 0))
+        info.compress_type = zipfile.ZIP_DEFLATED
+        z.writestr(info, kml_text.encode())
+    return buf.getvalue()
 
 
 def dumps(data: Any) -> str:

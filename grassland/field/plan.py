@@ -25,8 +25,10 @@ from .mission import (
     TripPlan,
     build_trip_plans,
     dumps,
+    kmz_bytes,
     qgc_plan,
     route_geojson,
+    trip_kml,
 )
 from .model import FieldModel
 from .profiles import load_profile
@@ -39,7 +41,7 @@ from .trips import (
     trip_lower_bound,
 )
 
-_TRIP_FILE = re.compile(r"^trip-\d+\.(plan|png|instance\.json|solution\.json)$")
+_TRIP_FILE = re.compile(r"^trip-\d+\.(plan|png|kml|kmz|instance\.json|solution\.json)$")
 
 
 def _registry() -> Any:
@@ -348,6 +350,8 @@ def _summary(o: _Outcome) -> dict[str, Any]:
                 "planned_by": pl.trip.source,
                 "files": {
                     "plan": f"trip-{pl.number:02d}.plan",
+                    "kml": f"trip-{pl.number:02d}.kml",
+                    "kmz": f"trip-{pl.number:02d}.kmz",
                     "map": f"trip-{pl.number:02d}.png" if pl.number not in o.no_map else None,
                     "instance": f"trip-{pl.number:02d}.instance.json",
                     "solution": f"trip-{pl.number:02d}.solution.json",
@@ -392,6 +396,9 @@ def _render(o: _Outcome) -> tuple[dict[str, bytes], _Outcome]:
     for pl in plans:
         stem = f"trip-{pl.number:02d}"
         files[f"{stem}.plan"] = dumps(qgc_plan(pl, model)).encode()
+        kml = trip_kml(pl, model)
+        files[f"{stem}.kml"] = kml.encode()
+        files[f"{stem}.kmz"] = kmz_bytes(kml)
         files[f"{stem}.instance.json"] = dumps_instance(pl.instance).encode()
         result = Result(tour=pl.tour, sigma=pl.sigma, runtime_s=0.0)
         data, ev = build_solution(pl.instance, pl.trip.source, args.seed, result)

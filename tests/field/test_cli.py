@@ -6,6 +6,8 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,7 @@ EXAMPLES = sorted((ROOT / "examples" / "field").glob("*.geojson"))
 XILINGOL = ROOT / "examples" / "field" / "xilingol.geojson"
 XILINGOL_BASE = "116.6690,43.5530"
 PNG = b"\x89PNG\r\n\x1a\n"
+KML = "http://www.opengis.net/kml/2.2"
 
 
 def _plan(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
@@ -96,7 +99,24 @@ def _check_outputs(out: Path, until_done: bool, profile_name: str = "agras-t40")
             one = q[area_id] if profile.seeding_time_s_per_kg else 1.0
             assert abs(sown[area_id] - want) <= one, (area_id, sown[area_id], want)
         assert Path(f"{stem}.png").read_bytes().startswith(PNG)
+        # the KML (and the same KML in the KMZ) parses as XML with the trip's content
+        kml_text = Path(f"{stem}.kml").read_bytes()
+        with zipfile.ZipFile(f"{stem}.kmz") as z:
+            assert z.namelist() == ["doc.kml"] and z.read("doc.kml") == kml_text
+        root = ET.fromstring(kml_text)
+        assert root.tag == f"{{{KML}}}kml"
+        points = root.findall(f".//{{{KML}}}Point/{{{KML}}}coordinates")
+        assert len(points) == trip["restored"]
+        sowing = [(float(a), float(b)) for a, b, *_ in (t.text.strip().split(",") for t in points)]
+        wps = [(it["params"][5], it["params"][4]) for it in items if it["command"] == 16]
+        assert np.allclose(sowing, wps[:-1], atol=1e-7)  # the circles, then the base
+        assert len(root.findall(f".//{{{KML}}}LineString")) == 1
+        assert len(root.findall(f".//{{{KML}}}Polygon")) >= len(trip["areas"])
     assert (out / "map.png").read_bytes().startswith(PNG)
+    for f in route["features"]:  # RFC 7946 3.1.6: exterior rings counter-clockwise, holes not
+        g = shape(f["geometry"])
+        for poly in getattr(g, "geoms", [g]) if g.geom_type in ("Polygon", "MultiPolygon") else []:
+            assert poly.exterior.is_ccw and not any(r.is_ccw for r in poly.interiors)
     stops = [f for f in route["features"] if f["properties"]["kind"] == "stop"]
     lines = [f for f in route["features"] if f["properties"]["kind"] == "trip"]
     assert len(lines) == len(summary["trips"]) and all(
