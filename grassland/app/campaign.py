@@ -473,7 +473,8 @@ def add_arguments(c: argparse.ArgumentParser) -> None:
                    help="your own instance files, folders or glob patterns (instead of --set); "
                    "the campaign is named after them")
     c.add_argument("--name", default=None,
-                   help="the campaign's name with --instances (default: from the file names)")
+                   help="the campaign's name and folder under --out-dir (default: from the file "
+                   "names with --instances, SET-nN with --set)")
     c.add_argument(
         "--n", default=None,
         help=f"only instances with this N, or 'all' (default: {DEFAULT_SMALL_N} for the small "
@@ -509,7 +510,10 @@ def add_arguments(c: argparse.ArgumentParser) -> None:
     c.add_argument("--db", type=Path, default=None,
                    help="the run store (default: OUT_DIR/campaign/runs.sqlite)")
     c.add_argument("--exact-dir", type=Path, default=None,
-                   help="exact references (default: OUT_DIR/exact)")
+                   help="exact references (default: OUT_DIR/exact, then the shipped ones)")
+    c.add_argument("--require-references", action="store_true",
+                   help="refuse a campaign with an instance that has no reference (an optimum "
+                   "or bound), instead of measuring its gaps against the best run")
 
 
 def _resolve_n(set_name: str, n: str | None) -> int | None:
@@ -559,12 +563,15 @@ def _instance_files(args: argparse.Namespace) -> tuple[list[Path], str]:
             raise InputError("compare: give either --set/--n or --instances, not both")
         files = sources.expand_instances(args.instances)
         return files, args.name or sources.campaign_name(files)
-    if args.name is not None:
-        raise InputError("compare: --name goes with --instances")
+    if args.name is not None and args.set is None:
+        raise InputError("compare: --name goes with --instances or --set")
     set_name = args.set or "small"
     n = _resolve_n(set_name, args.n)
-    files = sorted(set_files(args.instances_dir, set_name, n), key=_instance_order)
-    return files, campaign_label(set_name, n)
+    from grassland.app import data  # no ./instances here: the shipped set
+
+    where = data.resolve(args.instances_dir, data.DEFAULT_INSTANCES, "instances")
+    files = sorted(set_files(where, set_name, n), key=_instance_order)
+    return files, args.name or campaign_label(set_name, n)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -609,6 +616,7 @@ def command(args: argparse.Namespace) -> int:
         from dataclasses import replace
 
         tasks = [replace(t, isolate=False) for t in tasks]
+    ident = _manifest_checked(args, label, instances, tasks, files)
     if capped is not None and not quiet:
         print(f"grassland: {capped}", file=sys.stderr)
     where = f"Dask at {args.scheduler}" if args.scheduler else f"{jobs} local process(es)"
@@ -643,8 +651,27 @@ def command(args: argparse.Namespace) -> int:
                     strict=True))  # fmt: skip
     rows = frame[[k in wanted for k in keys]]
     if not args.no_report:
-        _report(args, rows, instances, names, label, quiet)
+        _report(args, rows, instances, names, label, quiet, ident)
     return failed_runs(rows, verbose)
+
+
+def _manifest_checked(args: argparse.Namespace, label: str, instances: Sequence[Instance],
+                      tasks: Sequence[Task], files: Sequence[Path]) -> tuple[dict[str, Any], bool]:
+    """The campaign's manifest, and whether its folder holds this same campaign already; before
+    any run: a folder of another campaign is refused unless ``--force``, and with
+    ``--require-references`` so is an instance without a reference."""
+    from grassland.app import sources
+
+    if args.require_references:
+        dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
+        refs = sources.find_references(instances, dirs)
+        sources.require_references(instances, refs, dirs)
+    keys = {t.algorithm: t.key[3] for t in tasks}  # one setting per algorithm
+    ident = sources.manifest(label, instances, keys, args.runs, validate.seed(args.seed))
+    same = False
+    if not args.no_report:
+        same = sources.check_campaign_folder(args.out_dir / label, ident, args.force)
+    return ident, same
 
 
 def failed_runs(rows: Any, verbose: bool = False) -> int:
@@ -663,22 +690,30 @@ def failed_runs(rows: Any, verbose: bool = False) -> int:
 
 
 def _report(args: argparse.Namespace, rows: Any, instances: Sequence[Instance],
-            names: Sequence[str], label: str, quiet: bool) -> None:  # fmt: skip
+            names: Sequence[str], label: str, quiet: bool,
+            ident: tuple[dict[str, Any], bool] | None = None) -> None:  # fmt: skip
     from grassland.app import anytime_figures, report, sources
     from grassland.app.report.readme import embed_in_readme, write_results_readme
 
     files, _ = _instance_files(args)  # their clone's results/exact is searched too
     ref_dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
     refs = sources.find_references(instances, ref_dirs)
+    missing = sources.no_reference_line(label, instances, refs)
+    if missing is not None:
+        print(missing, file=sys.stderr)
     out = args.out_dir / label
     camp = report.Campaign(label, rows, list(instances), refs, list(names), args.runs,
                            validate.seed(args.seed))
     written = report.write_campaign(camp, out)
     written += anytime_figures.write_all(rows, instances, refs, out / "figures", algorithms=names)
+    if ident is not None:
+        written.append(sources.write_manifest(out, ident[0]))
     write_results_readme(args.out_dir)
-    # the project README shows the headline tables when it has the results markers
+    # the project README shows the headline tables when it has the results markers: only a
+    # shipped campaign regenerated as it was (the same manifest) rewrites them
     readme = args.out_dir.parent / "README.md"
-    if embed_in_readme(readme, args.out_dir) and not quiet:
+    shipped = ident is not None and ident[1] and sources.is_shipped(label, ident[0])
+    if shipped and embed_in_readme(readme, args.out_dir) and not quiet:
         print(f"updated the results section of {readme}", file=sys.stderr)
     if not quiet:
         print(f"wrote {len(written)} table/figure file(s) under {out}", file=sys.stderr)

@@ -48,7 +48,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="folders of solution files (searched recursively) or files")  # fmt: skip
     p.add_argument("--out-dir", type=Path, required=True)
     p.add_argument("--exact-dir", type=Path, default=None,
-                   help="exact references (default: OUT_DIR/exact, results/exact)")  # fmt: skip
+                   help="exact references (default: OUT_DIR/exact, then the shipped ones)")
+    p.add_argument("--require-references", action="store_true",
+                   help="refuse an instance that has no reference (an optimum or bound), "
+                   "instead of measuring its gaps against the best plan scored")
     p.add_argument("--name", default=None, help="the title of the tables (default: OUT_DIR's name)")
 
 
@@ -277,7 +280,13 @@ def command(args: argparse.Namespace) -> int:
     ref_dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
     refs = sources.find_references(instances, ref_dirs) if instances else None
     if refs is not None:
+        if getattr(args, "require_references", False):
+            sources.require_references(instances, refs, ref_dirs)
         check_references(rows, row_files, refs, ref_dirs, {i.name: i for i in instances})
+        missing = sources.no_reference_line(args.name or args.out_dir.resolve().name,
+                                            instances, refs)  # fmt: skip
+        if missing is not None:
+            print(missing, file=sys.stderr)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     db = args.out_dir / "runs.sqlite"
     tmp = args.out_dir / ".runs.sqlite.tmp"

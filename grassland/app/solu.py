@@ -326,8 +326,10 @@ def check_references(exact_dir: Path, instances_dir: Path) -> list[str]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--exact-dir", type=Path, default=Path("results/exact"))
-    p.add_argument("--instances-dir", type=Path, default=Path("instances"))
+    p.add_argument("--exact-dir", type=Path, default=Path("results/exact"),
+                   help="default: results/exact, else the shipped references")  # fmt: skip
+    p.add_argument("--instances-dir", type=Path, default=Path("instances"),
+                   help="default: instances, else the shipped instances")  # fmt: skip
     p.add_argument(
         "--write", action="store_true",
         help="(re)write X.solu for every X.csv and solutions/NAME.json, then check",
@@ -335,9 +337,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def command(args: argparse.Namespace) -> int:
+    from grassland.app import data
+
+    # the default folders, when this working directory has none: the shipped copies
+    given = (args.exact_dir, args.instances_dir)
+    args.exact_dir = data.resolve(args.exact_dir, data.DEFAULT_EXACT, "exact")
+    args.instances_dir = data.resolve(args.instances_dir, data.DEFAULT_INSTANCES, "instances")
     for d, flag in ((args.exact_dir, "--exact-dir"), (args.instances_dir, "--instances-dir")):
         if not Path(d).is_dir():
             raise InputError(f"{flag}: {d} is not a folder")
+    if args.write and args.exact_dir != given[0]:
+        raise InputError(f"--write: {given[0]} is not a folder here; the shipped references "
+                         f"({args.exact_dir}) are not rewritten: give --exact-dir")  # fmt: skip
     if args.write:
         written = write_references(args.exact_dir, args.instances_dir)
         if not getattr(args, "quiet", False):

@@ -219,8 +219,17 @@ def gap_table(c: Campaign) -> Table:
         "[best known, upper bound] and the gap is an upper bound on the true gap. "
         "'best known': no exact reference; U is the best total any algorithm found here.",
     ]
+    title = "Gap to the exact reference per instance (%)"
+    missing = [n for n in ref.index if n not in c.refs.index]
+    if missing:  # a gap to the best run is no gap to an optimum: say so where it is read
+        notes[-1] = (f"'best known': {len(missing)} of {len(ref)} instance(s) have no exact "
+                     "reference; U is the best total any algorithm found in this campaign, so "
+                     "their gap is to the best run, not to an optimum.")
+        title = ("Gap to the best run per instance (%): no exact reference"
+                 if len(missing) == len(ref) else
+                 "Gap per instance (%): to the exact reference, else to the best run")
     pct = tuple((label(a), s) for a in algs for s in ("best gap", "mean gap"))
-    return Table("gaps", "Gap to the exact reference per instance (%)", frame, notes,
+    return Table("gaps", title, frame, notes,
                  percent=pct, metrics=("mean gap", "best gap"), shared=("reference",),
                  metric_better={"mean gap": "min", "best gap": "min"})  # fmt: skip
 
@@ -243,10 +252,15 @@ def summary_table(c: Campaign) -> Table:
         }
     frame = pd.DataFrame(out).T
     frame.index.name = "Algorithm"
-    return Table("summary", "Summary per algorithm", frame,
-                 ["Runs at optimum: runs that reached a proven optimum, of the runs on instances "
-                  "with one. Bold: the best of each of the columns mean restored and mean gap. "
-                  "Run times: `tables/timings`."],
+    notes = ["Runs at optimum: runs that reached a proven optimum, of the runs on instances "
+             "with one. Bold: the best of each of the columns mean restored and mean gap. "
+             "Run times: `tables/timings`."]
+    missing = [n for n in c.reference.index if n not in c.refs.index]
+    if missing:
+        notes.append(f"Mean gap: on the {len(missing)} of {len(c.reference)} instance(s) without "
+                     "an exact reference, the gap to the best run of this campaign, not to an "
+                     "optimum.")
+    return Table("summary", "Summary per algorithm", frame, notes,
                  percent=("mean gap %",),
                  column_better={"mean restored": "max", "mean gap %": "min"})  # fmt: skip
 
