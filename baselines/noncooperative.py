@@ -40,7 +40,7 @@ from grassland.heuristics.params import HeuristicParams
 from grassland.heuristics.seeding import allocate, counter_for, initial_model
 
 from grassland.core import budget
-from grassland.core.allocation import Allocation, exact_allocation
+from grassland.core.allocation import Allocation, exact_allocation, greedy_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
@@ -205,6 +205,31 @@ def _run_heuristic(
                       trace_s)  # fmt: skip
 
 
+#: Share of the run's remaining time the first plan's greedy growth may take (at N = 1000 the
+#: whole growth takes 0.25 to 0.8 s; a stopped growth is a smaller plan, still feasible).
+FIRST_PLAN_SHARE = 0.1
+
+
+def _first_plan(inst: Instance) -> None:
+    """Publish the nearest-neighbour tour with ``sigma = 1`` and then, under a deadline, its
+    greedy allocation (stopped after :data:`FIRST_PLAN_SHARE` of the time left), before the
+    OR-Tools search starts: a run stopped inside that search (it may use the whole limit at
+    N = 1000) returns this plan instead of none. Only for a guarded run (someone listens)."""
+    if not budget.publishing_active():
+        return
+    from grassland.heuristics.greedy import nearest_neighbour
+
+    tour = nearest_neighbour(inst)
+    budget.publish_sigma_one(inst, tour)
+    left = budget.time_left()
+    if left is None or left <= 0:
+        return
+    with budget.limits(time_limit=FIRST_PLAN_SHARE * left):
+        alloc = greedy_allocation(inst, tour)
+    if alloc.feasible and alloc.sigma is not None:
+        budget.publish(tour, alloc.sigma)
+
+
 def _run_exact(inst: Instance, tour: np.ndarray) -> _Allocated:
     start = time.perf_counter()
     budget.publish_sigma_one(inst, tour)  # a plan for the guard before the exact allocation
@@ -261,6 +286,7 @@ def solve(
     rng = np.random.default_rng(seed)
     stats: dict[str, Any] = {"tour_method": settings.tour, "allocation": settings.allocation}
     if settings.tour == "ortools":
+        _first_plan(inst)  # a plan for the guard before OR-Tools, which publishes nothing
         shortest, cached = ortools_tour(inst, settings.ortools, cache=settings.ortools_cache)
         tour = shortest.tour.copy()
         tour_s = shortest.seconds

@@ -184,6 +184,7 @@ def execute(task: Task) -> RunRecord:
         result = runner.run(
             algorithm, inst, seed=seed, time_limit=task.time_limit, params=task.params,
             memory_limit=task.memory_limit, isolate=task.isolate, persistent=True,
+            started=start,  # --time-limit holds for the task: counted from its start here
         )  # fmt: skip
         data, _ = build_solution(inst, algorithm, seed, result)
         return RunRecord.from_solution(data, params_key=pkey, **common, finished_at=_now())
@@ -638,14 +639,14 @@ def command(args: argparse.Namespace) -> int:
                   file=sys.stderr)  # fmt: skip
             raise
         frame = store.frame()
-    if not quiet:
-        refused = (f", {summary.not_stored} finished but not stored (their key was already "
-                   "there)" if summary.not_stored else "")  # fmt: skip
-        print(
-            f"{summary.done} run(s) stored now ({summary.errors} failed){refused}, "
-            f"{summary.skipped} already stored, in {time.perf_counter() - start:.1f} s",
-            file=sys.stderr,
-        )
+    # the final counts, with -q too (-q drops the banner, the progress bar and the notes)
+    refused = (f", {summary.not_stored} finished but not stored (their key was already "
+               "there)" if summary.not_stored else "")  # fmt: skip
+    print(
+        f"{summary.done} run(s) stored now ({summary.errors} failed){refused}, "
+        f"{summary.skipped} already stored, in {time.perf_counter() - start:.1f} s",
+        file=sys.stderr,
+    )
     wanted = {t.key for t in tasks}
     keys = list(zip(frame["instance"], frame["algorithm"], frame["seed"], frame["params_key"],
                     strict=True))  # fmt: skip

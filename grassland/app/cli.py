@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import threading
+import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -170,22 +171,30 @@ def solve_params(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _solve(args: argparse.Namespace) -> int:
+    # --time-limit T holds for the command: from the process's start to the written file
+    # (runner.run_window), so the start-up and imports are spent from T
+    started = getattr(args, "started", None) or runner.command_started()
     # every value first: nothing runs before all of them are known to be good
-    name = validate.algorithm(args.algorithm)
-    seed = validate.seed(args.seed)
     limit = validate.time_limit(args.time_limit)
+    # with a limit, a built-in's solver is imported (and its parameters checked) by the run's
+    # child, under the hard stop; an InputError from there is still exit 2 with nothing written
+    lazy = limit is not None and runner.isolation_available()
+    name = validate.algorithm(args.algorithm, load=not lazy)
+    lazy = lazy and validate.builtin(name)
+    seed = validate.seed(args.seed)
     memory = (
         validate.default_memory_limit()
         if args.memory_limit is None
         else validate.memory_limit(args.memory_limit)
     )
-    params = validate.params(name, solve_params(args), limit)
+    params = validate.params(name, solve_params(args), limit, family=not lazy)
     inst = read_instance(args.instance)
     validate.output_file(args.out, [args.instance])
     try:
         result = runner.run(
-            name, inst, seed=seed, time_limit=limit, params=params, memory_limit=memory
-        )
+            name, inst, seed=seed, time_limit=limit, params=params, memory_limit=memory,
+            started=started, check=lazy,
+        )  # fmt: skip
     except runner.RunFailed as exc:
         if exc.kind != "memory_limit":
             raise
@@ -270,10 +279,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         # left at the default, SIGTERM killed a --jobs N driver mid-run: loky's resource tracker
         # then printed four lines of "leaked semlock objects" warnings to the user
         signal.signal(signal.SIGTERM, _on_sigterm)
+    # the command's start: the process's for the console script, this call's otherwise
+    started = None if argv is None else time.perf_counter()
     try:
         args = _parser(_command_of(argv)).parse_args(argv)
+        args.started = started
         with allow_replacing_readonly(bool(getattr(args, "force", False))):
             handler = {"solve": _solve, "verify": _verify, "generate": _generate}
+            if args.command == "solve" and argv is None:
+                # the console script: the file is written; leave without the interpreter's
+                # teardown (about 1 s with numba and a solver loaded), counted in --time-limit
+                _leave_now(_solve(args))
             if args.command in handler:
                 return handler[args.command](args)
             return int(importlib.import_module(_PLUGINS[args.command][0]).command(args))

@@ -75,6 +75,134 @@ def hard_stop(time_limit: float) -> float:
     return time_limit + 0.75 * slack(time_limit)
 
 
+#: Shortest time limit handed to an algorithm whose budget is (almost) gone when it starts: it
+#: then returns at once with what it has, and the hard stop still holds.
+MIN_RUN = 0.01
+
+
+def post_reserve(time_limit: float, n: int) -> float:
+    """Seconds kept back from a run's budget for what comes after it: receiving the result,
+    re-scoring the plan with the evaluator and writing the solution or the row (measured well
+    under 0.1 s at N = 1000; at most a quarter of the slack)."""
+    return min(0.05 + 1e-4 * n, 0.25 * slack(time_limit))
+
+
+def run_window(time_limit: float, started: float, n: int) -> tuple[float, float]:
+    """``(end, kill_at)``, ``time.perf_counter()`` values: the algorithm's own deadline and the
+    guard's hard stop, for a run whose command (or campaign task) started at ``started`` with the
+    limit ``time_limit``. Everything between ``started`` and the run (start-up, imports, the
+    first plan) is spent from the budget, and :func:`post_reserve` is kept for after it, so that
+    the whole command is back within ``time_limit + slack(time_limit)``."""
+    reserve = post_reserve(time_limit, n)
+    return started + time_limit - reserve, started + hard_stop(time_limit) - reserve
+
+
+def first_plan(inst: Instance) -> Plan | None:
+    """The nearest-neighbour tour with one unit per area, if that plan is feasible: computed by
+    the driver before the run starts (a few milliseconds at N = 1000), so that a run stopped
+    before it published anything still returns a plan where this one exists."""
+    import numpy as np
+
+    from grassland.core.evaluator import evaluate
+
+    n = inst.n
+    if n == 0:
+        return None
+    dist = np.asarray(inst.dist)
+    free = np.ones(n, dtype=bool)
+    tour: list[int] = []
+    node = 0
+    for _ in range(n):  # ties: the lowest index, as grassland.core.tours.nearest_neighbour_tour
+        row = np.where(free, dist[node, 1:], np.inf)
+        nxt = int(np.argmin(row))
+        tour.append(nxt)
+        free[nxt] = False
+        node = nxt + 1
+    sigma = [1] * n
+    try:
+        ok = evaluate(inst, np.asarray(tour, dtype=np.int64), np.ones(n, dtype=np.int64)).feasible
+    except Exception:  # noqa: BLE001 - no fallback rather than no run
+        return None
+    return (tour, sigma) if ok else None
+
+
+def quick_upper_bound(inst: Instance) -> int | None:
+    """A proven upper bound on the units any plan restores, in microseconds: every unit at area
+    ``i`` costs at least ``unit_energy[i]`` (seeding and photo), and every tour flies at least to
+    the farthest area and back carrying at least the UAV's own mass; the cheapest extra units
+    then fill what is left of the battery (units are alike, so cheapest-first is the optimum of
+    this relaxation). ``None`` when even one unit per area does not fit it (nothing to bound).
+    It is what a stopped ``exact`` run reports when it proved nothing itself."""
+    import numpy as np
+
+    if inst.n == 0:
+        return 0
+    unit = np.asarray(inst.unit_energy, dtype=float)
+    flight = inst.k * inst.uav.mass**1.5 * 2.0 * float(np.max(inst.dist[0, 1:]))
+    left = inst.battery_capacity * (1.0 + 1e-9) - flight - float(unit.sum())
+    if left < 0:
+        return None
+    order = np.argsort(unit, kind="stable")
+    counts = np.asarray(inst.cap, dtype=np.int64)[order] - 1
+    costs = unit[order]
+    spent = np.cumsum(counts * costs)
+    full = int(np.searchsorted(spent, left, side="right"))  # areas whose extras all fit
+    extra = int(counts[:full].sum())
+    if full < inst.n:
+        rest = left - (float(spent[full - 1]) if full else 0.0)
+        extra += min(int(counts[full]), int(rest // costs[full]))
+    return int(inst.n + extra)
+
+
+def _with_bound(spec: AlgorithmSpec, inst: Instance, result: Result) -> Result:
+    """A stopped exact run (killed or over its memory) proved nothing it could send: it gets
+    :func:`quick_upper_bound` and its plan as the lower bound, so its status and gap say what is
+    known (``stats["upper_bound_method"]`` names the bound)."""
+    if spec.kind != "exact" or result.exact is not None:
+        return result
+    from grassland.core.result import ExactStats
+
+    status = str(result.stats.get("status", "time_limit"))
+    lower = None if result.sigma is None else int(sum(int(x) for x in result.sigma))
+    upper = quick_upper_bound(inst)
+    if upper is not None and lower is not None and upper < lower:  # cannot happen; never lie
+        upper = None
+    try:
+        result.exact = ExactStats(status=status, upper_bound=upper, lower_bound=lower)
+    except ValueError:
+        return result
+    if upper is not None:
+        result.stats["upper_bound_method"] = (
+            "quick bound of the stopped run: cheapest units in the battery left after the "
+            "flight to the farthest area and back"
+        )
+    return result
+
+
+def _builtin(spec: AlgorithmSpec) -> bool:
+    return spec.kind not in ("outside", "external") and spec.target.startswith("grassland.")
+
+
+def command_started() -> float:
+    """The ``time.perf_counter()`` value at which this process started (Linux: from
+    ``/proc/self/stat`` and the boot-time clock, to 10 ms), so that the interpreter's start-up
+    and every import count against ``--time-limit``; elsewhere the first import of this module."""
+    try:
+        with open("/proc/self/stat", "rb") as fh:
+            fields = fh.read().rsplit(b")", 1)[1].split()
+        ticks = int(fields[19])  # field 22 of stat(5): starttime, clock ticks after boot
+        age = time.clock_gettime(time.CLOCK_BOOTTIME) - ticks / os.sysconf("SC_CLK_TCK")
+        now = time.perf_counter()
+        if 0.0 <= age < 3600.0:
+            return now - age
+    except (OSError, ValueError, IndexError, AttributeError):
+        pass
+    return _IMPORTED
+
+
+_IMPORTED = time.perf_counter()
+
+
 def isolation_available() -> bool:
     return hasattr(os, "fork") and os.environ.get("GRASSLAND_ISOLATION", "1") != "0"
 
@@ -225,11 +353,15 @@ def _in_process(
     params: Mapping[str, Any],
     memory_limit: int | None,
     keep_plan: bool = True,
+    fallback: Plan | None = None,
 ) -> Result:
     """Run ``name`` here under the memory budget. With ``keep_plan`` (and no guard listening to
     :func:`~grassland.core.budget.publish` already), a memory stop returns the best plan the run
-    published; in a guard's child the parent keeps the plans and ``keep_plan`` is off."""
+    published (or ``fallback``); in a guard's child the parent keeps the plans and ``keep_plan``
+    is off."""
     keeper = _Keeper() if keep_plan and not budget.publishing_active() else None
+    if keeper is not None:
+        keeper.best = fallback
     start = time.perf_counter()
     try:
         with budget.limits(memory_bytes=memory_limit), contextlib.ExitStack() as stack:
@@ -240,7 +372,8 @@ def _in_process(
         message = _memory_message(memory_limit, exc)
         if keeper is None or keeper.best is None:
             raise RunFailed("memory_limit", message) from None
-        return _memory_result(message, time.perf_counter() - start, keeper.best)
+        elapsed = time.perf_counter() - start
+        return _memory_result(message, elapsed, keeper.best, first=keeper.best is fallback)
 
 
 # --- the child ------------------------------------------------------------------------------
@@ -284,7 +417,7 @@ def _serve_one(
 ) -> tuple[str, Any]:
     if request[0] == "probe":
         return _serve_probe(request[1])
-    spec, text, seed, time_limit, params = request
+    spec, text, seed, time_limit, params, end, check = request
     sink = None if result_fd is None else _publisher(result_fd)
     try:
         if spec.name not in algorithms.REGISTRY:  # a plugin the parent registered after our fork
@@ -292,6 +425,13 @@ def _serve_one(
             if spec.name not in algorithms.REGISTRY:
                 algorithms.register(spec)
         inst = parse_instance(text, spec.name)
+        if check:  # the parameters' own check, left to this child by the driver (imports)
+            from grassland.app import validate
+
+            validate.params(spec.name, params, time_limit)
+        if end is not None:  # the import is spent from the budget: the run gets what is left
+            spec.load()
+            time_limit = max(end - time.perf_counter(), MIN_RUN)
         with budget.publishing(sink):  # the parent keeps the plans: a memory stop is its call
             return "ok", _in_process(
                 spec.name, inst, seed, time_limit, params, memory_limit, keep_plan=False
@@ -510,15 +650,23 @@ class Guard:
         seed: int,
         time_limit: float | None,
         params: Mapping[str, Any],
+        started: float | None = None,
+        fallback: Plan | None = None,
+        check: bool = False,
     ) -> Result:
+        """One run; ``started`` (a ``perf_counter`` value, default now) is when the command or
+        task began (:func:`run_window`), ``fallback`` the plan returned if the run is stopped
+        before it published one, ``check`` asks the child to check ``params`` first."""
         start = time.perf_counter()
-        request = (spec, dumps_instance(inst), seed, time_limit, dict(params))
+        end = kill_at = None
+        if time_limit is not None:
+            end, kill_at = run_window(time_limit, start if started is None else started, inst.n)
+        request = (spec, dumps_instance(inst), seed, time_limit, dict(params), end, check)
         try:
             _write_message(self._task_w, request)
         except OSError:
             raise self._death() from None
-        kill_at = None if time_limit is None else start + hard_stop(time_limit)
-        incumbent = None  # the last plan the run published (budget.publish)
+        incumbent = fallback  # the best plan so far: the driver's first plan, then the run's
         try:
             while True:
                 ready, _, _ = select.select(
@@ -527,9 +675,11 @@ class Guard:
                 )  # fmt: skip
                 if not ready:  # past the hard stop
                     self.close()
-                    return _stopped_result(
-                        time_limit or 0.0, time.perf_counter() - start, incumbent
-                    )
+                    return _with_bound(spec, inst, _stopped_result(
+                        time_limit or 0.0, time.perf_counter() - start, incumbent,
+                        first=incumbent is not None and incumbent is fallback,
+                        since=start - (start if started is None else started),
+                    ))  # fmt: skip
                 head = _read_exact(self._result_r, _HEADER.size)
                 size = None if head is None else _HEADER.unpack(head)[0]
                 body = None if size is None else _read_exact(self._result_r, size)
@@ -553,7 +703,9 @@ class Guard:
         if kind == "memory_limit":
             if incumbent is None:
                 raise RunFailed("memory_limit", payload)
-            return _memory_result(payload, time.perf_counter() - start, incumbent)
+            return _with_bound(spec, inst, _memory_result(
+                payload, time.perf_counter() - start, incumbent, first=incumbent is fallback
+            ))  # fmt: skip
         message, details = payload
         raise RunFailed("error", message, details)
 
@@ -601,34 +753,55 @@ def _fingerprint() -> tuple[Any, ...]:
     return tuple(sys.path), tuple(sorted(algorithms.REGISTRY.items()))
 
 
-def _stopped_result(time_limit: float, elapsed: float, incumbent: Plan | None = None) -> Result:
-    """The run killed at its hard stop: a ``time_limit`` stop, with ``incumbent`` if any."""
+def _stopped_result(
+    time_limit: float,
+    elapsed: float,
+    incumbent: Plan | None = None,
+    first: bool = False,
+    since: float = 0.0,
+) -> Result:
+    """The run killed at its hard stop: a ``time_limit`` stop, with ``incumbent`` if any;
+    ``since``: seconds the command (or task) had run before the run started."""
+    where = (f"the start ({since + elapsed:.2f} s after the command's or task's start)"
+             if since >= 0.05 else "the start")  # fmt: skip
     stopped = (
-        f"killed {elapsed:.2f} s after the start: the algorithm did not stop within the "
+        f"killed {elapsed:.2f} s after {where}: the algorithm did not stop within the "
         f"{time_limit:g} s time limit plus the slack"
     )
-    return _published_result("time_limit", stopped, elapsed, incumbent)
+    return _published_result("time_limit", stopped, elapsed, incumbent, first)
 
 
-def _memory_result(message: str, elapsed: float, incumbent: Plan) -> Result:
+def _memory_result(message: str, elapsed: float, incumbent: Plan, first: bool = False) -> Result:
     """The run stopped by its memory limit after it had published ``incumbent``."""
-    return _published_result("memory_limit", message, elapsed, incumbent)
+    return _published_result("memory_limit", message, elapsed, incumbent, first)
 
 
-def _published_result(status: str, stopped: str, elapsed: float, incumbent: Plan | None) -> Result:
+#: ``stats["stopped"]`` of a stopped run with no plan at all (not even the first plan).
+NO_PLAN = (
+    "; no plan: the run published none, and the nearest-neighbour tour with one unit per area "
+    "is infeasible (the instance may have no feasible plan)"
+)
+
+
+def _published_result(
+    status: str, stopped: str, elapsed: float, incumbent: Plan | None, first: bool = False
+) -> Result:
     """A run that did not return: ``status`` and why (``stats["stopped"]``), with the best plan
-    it had published (re-scored by the evaluator downstream, like every plan), or none."""
+    it had published (re-scored by the evaluator downstream, like every plan), the driver's
+    first plan (``first``: the run published nothing better), or none."""
     if incumbent is None:
-        return Result(None, None, elapsed, stats={"status": status, "stopped": stopped})
+        return Result(None, None, elapsed, stats={"status": status, "stopped": stopped + NO_PLAN})
     import numpy as np
 
     tour, sigma = incumbent
+    how = ("; the plan is the nearest-neighbour tour with one unit per area, made before the "
+           "run (it published nothing better)" if first
+           else "; the plan is the last one it published before")  # fmt: skip
     return Result(
         tour=np.asarray(tour, dtype=np.int64),
         sigma=np.asarray(sigma, dtype=np.int64),
         runtime_s=elapsed,
-        stats={"status": status, "stopped": stopped + "; the plan is the last one it "
-               "published before"},
+        stats={"status": status, "stopped": stopped + how},
     )  # fmt: skip
 
 
@@ -701,11 +874,22 @@ def run(
     memory_limit: int | None = None,
     isolate: bool | None = None,
     persistent: bool = False,
+    started: float | None = None,
+    check: bool = False,
 ) -> Result:
     """Run algorithm ``name`` once, guarded (see the module docstring).
 
     ``persistent`` reuses this process's guard across calls (campaigns; call :func:`shutdown`
     at the end); otherwise a fresh child serves this one run, so it sees this process as it is now.
+
+    With a ``time_limit``, ``started`` (a ``time.perf_counter()`` value, default now) is when the
+    command or campaign task began: the run's own deadline and its hard stop count from there
+    (:func:`run_window`), so start-up, imports and the first plan are spent from the limit and
+    the re-scoring and writing after the run have their share kept back. The solver is then
+    imported by the child, inside that budget (not warmed up here first), and ``check`` has the
+    child check ``params`` first (:func:`grassland.app.validate.params`; the caller did the
+    generic checks). Every run starts from :func:`first_plan`: a run stopped (time or memory)
+    before it published a plan returns that one.
 
     Raises
     ------
@@ -723,6 +907,11 @@ def run(
         isolate = isolation_available()
     spec = algorithms.get(name)
     outside = spec.kind == "outside"
+    if started is None:
+        started = time.perf_counter()
+    # the suite's own algorithms all start from a plan as good as this one; an outside
+    # algorithm's result is its own (a plan it never found is not written in its name)
+    fallback = first_plan(inst) if _builtin(spec) else None
     # exec: programs run in a process of their own, with their own limit (T + grace) and
     # cleanup (grassland.app.external); a guard's hard stop would kill them first, unclean
     if not isolate or spec.kind == "external":
@@ -731,25 +920,39 @@ def run(
 
             solution.distrust_this_process()
             algorithms.enter_run_process()
+        if check:
+            from grassland.app import validate
+
+            validate.params(name, params, time_limit)
+        limit = time_limit
+        if time_limit is not None and spec.kind != "external":
+            # no hard stop here: the run's own limit is what is left. An exec: program keeps
+            # T: its own process is killed at T + its grace (docs/plugins.md), counted from
+            # its start
+            limit = max(run_window(time_limit, started, inst.n)[0] - time.perf_counter(), MIN_RUN)
         try:
-            return _in_process(name, inst, seed, time_limit, params, memory_limit)
+            return _in_process(name, inst, seed, limit, params, memory_limit, fallback=fallback)
         except (InputError, RunFailed):
             raise
         except Exception as exc:  # noqa: BLE001
             message = f"{type(exc).__name__}: {exc}"
             raise RunFailed("error", message, traceback.format_exc()) from exc
+    how: dict[str, Any] = {"started": started, "fallback": fallback, "check": check}
     if outside:  # a fresh supervised child per run: nothing it does outlives the run
         guard = Guard(memory_limit, supervised=True)
         try:
-            return guard.run(spec, inst, seed, time_limit, params)
+            return guard.run(spec, inst, seed, time_limit, params, **how)
         finally:
             guard.close()
-    spec.load()  # import the solver before forking: the child starts with it loaded
-    warm_up(name)
+    if time_limit is None:  # import the solver before forking: the child starts with it loaded
+        spec.load()
+        warm_up(name)
+    # with a time limit the child imports it, inside the budget and under the hard stop (an
+    # import here cannot be cut short); a persistent child keeps it for the next runs
     if persistent:
-        return _persistent_guard(memory_limit).run(spec, inst, seed, time_limit, params)
+        return _persistent_guard(memory_limit).run(spec, inst, seed, time_limit, params, **how)
     guard = Guard(memory_limit)
     try:
-        return guard.run(spec, inst, seed, time_limit, params)
+        return guard.run(spec, inst, seed, time_limit, params, **how)
     finally:
         guard.close()

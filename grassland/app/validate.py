@@ -113,14 +113,27 @@ def memory_limit(text: Any, flag: str = "--memory-limit") -> int:
 # --- algorithms and their parameters -----------------------------------------------------------
 
 
-def algorithm(name: Any, flag: str = "--algorithm") -> str:
+def algorithm(name: Any, flag: str = "--algorithm", load: bool = True) -> str:
     """A registered algorithm that this build can load, or an outside one
-    (:func:`grassland.app.algorithms.resolve`); returns its registry name."""
+    (:func:`grassland.app.algorithms.resolve`); returns its registry name. ``load=False`` skips
+    importing a built-in's solver (``solve --time-limit``: its run's child imports it, inside
+    the budget); outside targets are always checked."""
     if not isinstance(name, str) or not name.strip():
         raise InputError(f"{flag}: expected an algorithm name")
     spec = algorithms.get(name)  # unknown, not installed or a bad target: a clean error
-    spec.load()
+    if load or not builtin(spec.name):
+        spec.load()
     return spec.name
+
+
+def builtin(name: str) -> bool:
+    """Is ``name`` one of the suite's own algorithms (registered, code under ``grassland.``)?"""
+    spec = algorithms.REGISTRY.get(name)
+    return (
+        spec is not None
+        and spec.kind not in ("outside", "external")
+        and spec.target.startswith("grassland.")
+    )
 
 
 def algorithm_list(text: str, flag: str = "--algorithms") -> list[str]:
@@ -205,11 +218,17 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
     # any other target (a plugin) validates its own parameters when it runs
 
 
-def params(name: str, values: Mapping[str, Any], limit: float | None = None) -> dict[str, Any]:
-    """``values`` checked for algorithm ``name`` (with the run's time limit ``limit``)."""
+def params(
+    name: str, values: Mapping[str, Any], limit: float | None = None, family: bool = True
+) -> dict[str, Any]:
+    """``values`` checked for algorithm ``name`` (with the run's time limit ``limit``);
+    ``family=False`` does the generic checks only (the algorithm's own check imports its
+    solver: ``solve --time-limit`` leaves it to the run's child)."""
     where = f"algorithm {name!r}"
     for key, value in values.items():
         _param_value(key, value, f"{where}: --param")
+    if not family:
+        return dict(values)
     try:
         _family_check(name, values, limit)
     except InputError as exc:
