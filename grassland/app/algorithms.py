@@ -434,15 +434,91 @@ def contract_of(func: Callable[..., Any]) -> str:
     return "simple"
 
 
+class EvaluationsExhausted(Exception):  # noqa: N818 - the plugin's stop, as IOH's
+    """Raised by :class:`CountingEvaluator` at the call past its budget (``max_evaluations``):
+    the run ends there with the best plan evaluated, as IOHprofiler's and COCO's problems do."""
+
+
+class CountingEvaluator:
+    """The ``evaluate(tour, sigma)`` a simple-contract function may ask for (a parameter named
+    ``evaluate``): scores a plan (area ids, sigma aligned) with the core evaluator, counts every
+    call, refuses the call past ``budget`` (:class:`EvaluationsExhausted`) and records the
+    history of improvements by itself, ``(evaluations, seconds, best)``, so that the run's
+    ``evaluations`` and history are the suite's count, not the plugin's word.
+
+    Returns ``{"restored", "feasible", "energy", "violations"}``; ``restored`` is the plan's total
+    when feasible, else 0. ``calls``, ``budget``, ``remaining`` and ``best`` are attributes."""
+
+    def __init__(self, inst: Instance, budget: int | None = None) -> None:
+        self.inst, self.budget = inst, budget
+        self.calls = 0
+        self.best = 0
+        self.best_plan: tuple[list[int], list[int]] | None = None
+        self.history = History()
+
+    @property
+    def remaining(self) -> int | None:
+        return None if self.budget is None else max(self.budget - self.calls, 0)
+
+    def __call__(self, tour: Sequence[int], sigma: Sequence[int]) -> dict[str, Any]:
+        from grassland.core.evaluator import evaluate
+
+        if self.budget is not None and self.calls >= self.budget:
+            raise EvaluationsExhausted(f"the budget of {self.budget} evaluations is spent")
+        ids, units = [int(i) for i in tour], [int(u) for u in sigma]
+        if len(ids) != len(units) or len(ids) > len(self.inst.areas):
+            raise PluginError(f"evaluate(): a tour of {len(ids)} and a sigma of {len(units)} "
+                              f"entries (the instance has {len(self.inst.areas)} area(s))")
+        try:
+            order = self.inst.tour_from_ids(ids)
+        except (KeyError, ValueError, InputError) as exc:
+            raise PluginError(f"evaluate(): a tour that is not of this instance ({exc})"
+                              ) from None  # fmt: skip
+        self.calls += 1
+        ev = evaluate(self.inst, order, np.asarray(units, dtype=np.int64))
+        restored = int(ev.restored) if ev.feasible else 0
+        if ev.feasible and (self.best_plan is None or restored > self.best):
+            self.best, self.best_plan = restored, (ids, units)
+            self.history.record(self.calls, restored)
+            budget.publish(order, np.asarray(units, dtype=np.int64))
+        return {"restored": restored, "feasible": bool(ev.feasible), "energy": float(ev.total),
+                "violations": list(ev.violations)}  # fmt: skip
+
+
+def _wants(func: Callable[..., Any], name: str) -> tuple[bool, bool]:
+    """Does ``func`` take a parameter ``name`` (by that name), and any keyword (``**kw``)?"""
+    try:
+        params = inspect.signature(func).parameters.values()
+    except (TypeError, ValueError):
+        return False, False
+    named = any(p.name == name and p.kind is not p.VAR_KEYWORD for p in params)
+    return named, any(p.kind is p.VAR_KEYWORD for p in params)
+
+
 def _checked(func: Callable[..., Any], name: str, contract: str) -> Solver:
-    """Wrap an outside function: call it by its contract, check what it returns."""
+    """Wrap an outside function: call it by its contract, check what it returns. A simple
+    function that takes ``evaluate`` gets a :class:`CountingEvaluator` (its budget the parameter
+    ``max_evaluations``): the run's evaluations and history are then the evaluator's count."""
 
     def solver(inst: Instance, *, seed: int, time_limit: float | None, **params: Any) -> Result:
+        counter: CountingEvaluator | None = None
         try:
             if contract == "simple":
+                if _wants(func, "evaluate")[0]:
+                    limit = params.get("max_evaluations")
+                    counter = CountingEvaluator(inst, None if limit is None else int(limit))
+                    named, any_kw = _wants(func, "max_evaluations")
+                    if not (named or any_kw):  # the budget is the evaluator's to keep
+                        params = {k: v for k, v in params.items() if k != "max_evaluations"}
+                    params["evaluate"] = counter
                 out = func(instance_to_dict(inst), seed, time_limit, **params)
             else:
                 out = func(inst, seed=seed, time_limit=time_limit, **params)
+        except EvaluationsExhausted:
+            assert counter is not None
+            out = {"tour": [], "sigma": []}
+            if counter.best_plan is not None:
+                out = {"tour": counter.best_plan[0], "sigma": counter.best_plan[1]}
         except (PluginError, MemoryError, budget.BudgetExceeded):
             raise  # out of memory is the run's memory stop, not a broken plugin
         except Exception as exc:
@@ -452,7 +528,12 @@ def _checked(func: Callable[..., Any], name: str, contract: str) -> Solver:
                 f"algorithm {name!r} called sys.exit({exc.code!r}); an algorithm must return"
             ) from None
         if contract == "simple":
-            return result_from_dict(inst, out, f"algorithm {name!r} returned")
+            result = result_from_dict(inst, out, f"algorithm {name!r} returned")
+            if counter is not None:  # the suite's count, not the plugin's word
+                result.stats["evaluations"] = counter.calls
+                if result.history is None:
+                    result.history = counter.history
+            return result
         return checked_result(inst, out, f"algorithm {name!r} returned")
 
     solver.__name__ = f"outside_{contract.replace('-', '_')}"
