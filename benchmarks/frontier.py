@@ -3,8 +3,11 @@
 Each instance of the ``uniform`` family at N = 30, 40, 50, 100 is solved by ``exact`` with
 ``method=ngroute`` (coop-dp incumbent, the ng-route Lagrangian bound of
 ``formulations/ngroute.py``); every plan is re-scored by the core evaluator (``solve_record``).
-Writes ``results/bench/frontier.csv`` and ``.md``; with ``--references`` the rows also replace
-those of the same instances in ``results/exact/uniform.csv`` (with ``stats.commit``).
+Writes ``results/bench/frontier.csv`` and ``.md`` (rows of earlier runs are kept, a re-measured
+instance replaces its row); with ``--references`` each row also replaces the row of the same
+instance in ``results/exact/uniform.csv`` (with ``stats.commit``), after every instance. With
+``--generate`` a missing instance file is written first by
+``generate_family("uniform", side, n, seed)`` (which reproduces the shipped files byte for byte).
 
     python -m benchmarks.frontier run --instances uniform-s500-n30-i1,... --time-limit 600
 """
@@ -19,10 +22,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from grassland.app.exact_set import read_references, solve_record, write_reference_file
+from grassland.app import algorithms
+from grassland.app.exact_set import read_references, reference_record, write_reference_file
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ["uniform-s500-n30-i1"]
+#: ``memory_limit_gb`` of the runs: half of it is the ng-route tables' budget (issue 23: 16 GB).
+MEMORY_GB = 10.0
 
 
 def _commit() -> str:
@@ -33,16 +39,63 @@ def _commit() -> str:
         return "unknown"
 
 
+def _parse(name: str) -> tuple[int, int, int]:
+    """``uniform-s500-n30-i1`` -> ``(500, 30, 1)``."""
+    _, side, n, seed = name.split("-")
+    return int(side[1:]), int(n[1:]), int(seed[1:])
+
+
+def _order(name: str) -> tuple[int, int, int]:
+    """Rows by N, then side, then seed (the order of ``results/exact/uniform.csv``)."""
+    side, n, seed = _parse(name)
+    return n, side, seed
+
+
+def generate(name: str) -> Path:
+    """The instance file of ``name``, written by the family generator when it is missing."""
+    from grassland.core.families import generate_family
+    from grassland.core.instance import dumps_instance
+
+    path = ROOT / "instances" / f"{name}.json"
+    if not path.exists():
+        side, n, seed = _parse(name)
+        path.write_text(dumps_instance(generate_family("uniform", side, n, seed)))
+    return path
+
+
+def solve_one(path: Path, time_limit: float, threads: int):  # type: ignore[no-untyped-def]
+    """``exact`` with ``method=ngroute`` on one file; its reference record."""
+    from grassland.app.campaign import software_versions
+    from grassland.core.instance import read_instance
+
+    inst = read_instance(path)
+    params = {"threads": threads, "method": "ngroute", "memory_limit_gb": MEMORY_GB}
+    result = algorithms.run("exact", inst, time_limit=time_limit, params=params)
+    return reference_record(inst, result, {**params, "time_limit": time_limit},
+                            versions=software_versions())  # fmt: skip
+
+
+def _write(df: pd.DataFrame, out_dir: Path) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    df.to_csv(out_dir / "frontier.csv", index=False)
+    (out_dir / "frontier.md").write_text(
+        "# Frontier: the ng-route bound beyond the labelling (uniform family)\n\n"
+        "Written by `python -m benchmarks.frontier`; wall clock on the shared 2-core "
+        "machine.\n\n" + df.to_markdown(index=False) + "\n")
+
+
 def solve(names: list[str], time_limit: float, threads: int, out_dir: Path,
-          references: bool) -> pd.DataFrame:
+          references: bool, make_files: bool = False) -> pd.DataFrame:
     commit = _commit()
-    rows, records = [], []
+    old = out_dir / "frontier.csv"
+    kept = pd.read_csv(old).to_dict("records") if old.exists() else []
+    rows: list[dict] = []
     for name in names:
-        rec = solve_record(ROOT / "instances" / f"{name}.json", time_limit, threads, "ngroute")
+        path = generate(name) if make_files else ROOT / "instances" / f"{name}.json"
+        rec = solve_one(path, time_limit, threads)
         rec = replace(rec, stats={**(rec.stats or {}), "commit": commit})
-        records.append(rec)
         st = rec.stats or {}
-        rows.append({"instance": name, "n": int(name.split("-n")[1].split("-")[0]),
+        rows.append({"instance": name, "n": _parse(name)[1],
                      "status": rec.exact_status, "restored": rec.restored,
                      "upper_bound": rec.upper_bound,
                      "gap_pct": None if rec.gap is None else round(100 * rec.gap, 2),
@@ -51,19 +104,19 @@ def solve(names: list[str], time_limit: float, threads: int, out_dir: Path,
                      "ng_s": st.get("ng_s"), "runtime_s": round(float(rec.runtime_s or 0), 1),
                      "threads": threads, "time_limit": time_limit, "commit": commit})
         print(rows[-1], flush=True)
-        df = pd.DataFrame(rows)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        df.to_csv(out_dir / "frontier.csv", index=False)
-        (out_dir / "frontier.md").write_text(
-            "# Frontier: the ng-route bound beyond the labelling (uniform family)\n\n"
-            "Written by `python -m benchmarks.frontier`; wall clock on the shared 2-core "
-            "machine.\n\n" + df.to_markdown(index=False) + "\n")
-    if references:
-        path = ROOT / "results" / "exact" / "uniform.csv"
-        old = read_references(path)
-        new = {r.instance: r for r in records}
-        merged = [new.pop(r.instance, r) for r in old] + list(new.values())
-        write_reference_file(merged, path.parent, "uniform", "Exact references: set uniform")
+        done = {r["instance"] for r in rows}
+        merged = [r for r in kept if r["instance"] not in done] + rows
+        merged.sort(key=lambda r: _order(r["instance"]))
+        _write(pd.DataFrame(merged), out_dir)
+        if references:
+            ref = ROOT / "results" / "exact" / "uniform.csv"
+            prev = read_references(ref)
+            names_prev = {r.instance for r in prev}
+            recs = [rec if r.instance == name else r for r in prev]
+            if name not in names_prev:
+                recs.append(rec)
+            recs.sort(key=lambda r: _order(r.instance))
+            write_reference_file(recs, ref.parent, "uniform", "Exact references: set uniform")
     return pd.DataFrame(rows)
 
 
@@ -82,9 +135,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     p.add_argument("--references", action="store_true")
+    p.add_argument("--generate", action="store_true",
+                   help="write missing instance files with the family generator")
     args = p.parse_args(argv)
     solve(args.instances.split(","), args.time_limit, args.threads, args.out_dir,
-          args.references)
+          args.references, args.generate)
     return 0
 
 

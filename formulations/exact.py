@@ -28,6 +28,8 @@ from grassland.core.result import ExactStats, Result
 METHODS = ("milp", "labelling", "ngroute", "auto")
 #: ``method="auto"`` uses the MILP up to this many restorable areas, the labelling search above.
 AUTO_MILP_MAX_N = 8
+#: Visit-price (subgradient) rounds of the ng-route bound after its DSSR rounds (docs/exact.md).
+NG_PRICE_ROUNDS = 12
 
 Plan = tuple[np.ndarray, np.ndarray]
 
@@ -104,10 +106,13 @@ def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, t
                       exact=ExactStats("infeasible", None, None, "ngroute"))
     if upper is None or best is None or best_units < upper:
         ng = ng_upper_bound(inst, threads=threads, deadline=deadline,
-                            max_bytes=int(min(memory_limit_gb, 12.0) * 2**30 / 2))
+                            max_bytes=int(min(memory_limit_gb, 12.0) * 2**30 / 2),
+                            price_rounds=NG_PRICE_ROUNDS,
+                            target=None if best is None else float(best_units))
         stats.update(ng_bound=ng.bound, ng_lambda=ng.lam, ng_memory=ng.neighbours,
                      ng_evaluations=len(ng.evaluations), ng_s=round(ng.seconds, 3),
-                     ng_final_bins=max((e["bins"] for e in ng.evaluations), default=None))
+                     ng_final_bins=max((e["bins"] for e in ng.evaluations), default=None),
+                     ng_visit_rounds=sum(e["phase"] == "visits" for e in ng.evaluations))
         if ng.bound is not None and (upper is None or ng.bound < upper):
             upper, source = ng.bound, "ngroute"
         if time.perf_counter() > deadline:

@@ -139,12 +139,16 @@ class Programme:
 
     def value(self, lam: float, threads: int = 1, pool: ThreadPoolExecutor | None = None,
               record: bool = False, deadline: float = math.inf,
+              prices: np.ndarray | None = None,
               ) -> tuple[float | None, list[tuple[int, int]] | None]:
-        """``W(lam)``, the least ``E - lam U`` over the walks (``inf``: no walk; ``None``: stopped
-        by the deadline), and with ``record`` one walk that attains it, as ``(area, units)`` in
-        visiting order."""
+        """``W(lam, pi)``, the least ``E - lam U - sum_visits pi_g`` over the walks (``inf``: no
+        walk; ``None``: stopped by the deadline; ``prices`` = ``pi``, default 0), and with
+        ``record`` one walk that attains it, as ``(area, units)`` in visiting order."""
         n, npi, nb = self.n, 1 << self.size, self.bins
-        cost = np.ascontiguousarray(np.outer(self.unit - lam, self.s))
+        cost = np.outer(self.unit - lam, self.s)
+        if prices is not None:
+            cost -= np.asarray(prices, dtype=float)[:, None]
+        cost = np.ascontiguousarray(cost)
         V = np.full((n, npi, nb), np.inf)
         LV = np.full((n, npi, nb), np.inf)
         alive = np.zeros((n, npi), dtype=np.bool_)
@@ -207,13 +211,17 @@ def _run(pool: ThreadPoolExecutor | None, jobs: list[tuple[Any, tuple[Any, ...]]
         fut.result()
 
 
-def bound_at(inst: Instance, value: float, lam: float) -> tuple[float, int | None]:
-    """The real and the floored bound ``(E_max - W) / lam``, ``W`` lowered by a safety slack."""
+def bound_at(inst: Instance, value: float, lam: float,
+             prices: np.ndarray | None = None) -> tuple[float, int | None]:
+    """The real and the floored bound ``(E_max - sum pi - W) / lam``, ``W`` lowered by a safety
+    slack (``prices`` = ``pi``, the visit prices ``W`` was computed with; default none)."""
     if not math.isfinite(value):
         return -math.inf, None
     limit = float(inst.energy_limit)
-    safe = value - VALUE_RTOL * (abs(value) + limit)
-    real = (limit - safe) / lam
+    total = 0.0 if prices is None else float(np.sum(prices))
+    scale = 0.0 if prices is None else float(np.sum(np.abs(prices)))
+    safe = value - VALUE_RTOL * (abs(value) + limit + scale)
+    real = (limit - total - safe) / lam
     return real, int(math.floor(real * (1.0 + 1e-12) + 1e-9))
 
 
@@ -233,6 +241,8 @@ def ng_upper_bound(
     iterations: int = 8,
     dssr_rounds: int = 6,
     memory_size: int = 10,
+    price_rounds: int = 0,
+    target: float | None = None,
     threads: int = 1,
     deadline: float = math.inf,
     max_bytes: int = 4 << 30,
@@ -241,10 +251,15 @@ def ng_upper_bound(
 
     1. golden section on ``mu = 1 / lam`` with the ``neighbours`` nearest areas as memory and a
        grid of ``bins`` loads;
-    2. up to ``dssr_rounds`` rounds at the best price that record a walk attaining ``W`` and grow
-       the memories where it repeats an area (:func:`grow_neighbourhoods`, at most
-       ``memory_size`` areas each);
-    3. the best price once more on ``final_bins`` loads (finer: tighter) with the grown memories.
+    2. up to ``dssr_rounds + price_rounds`` rounds at the best price that record a walk attaining
+       ``W`` and grow the memories where it repeats an area (:func:`grow_neighbourhoods`, at most
+       ``memory_size`` areas each); with ``price_rounds`` the rounds also move the *visit prices*
+       ``pi`` (a second Lagrangian, on "each area visited once": every tour has
+       ``sum_visits pi_g = sum pi``, so ``U <= (E_max - sum pi - W(lam, pi)) / lam`` for every
+       ``pi``) by a Polyak subgradient step towards ``target`` (a known plan's units; default 90 %
+       of the bound), halving the step after two rounds without a better bound;
+    3. the best price (and visit prices) once more on ``final_bins`` loads (finer: tighter) with
+       the grown memories (larger memories only remove walks, so any ``pi`` stays valid).
 
     Every evaluation is a valid bound and the least one wins. An evaluation that would need more
     than ``max_bytes`` is skipped; the deadline is checked between evaluations and stages.
@@ -254,22 +269,24 @@ def ng_upper_bound(
     if lam_guess is None:
         lam_guess = 2.0 * float(inst.battery_capacity) / max(1.0, float(inst.cap.sum()) * 0.35)
     evals: list[dict[str, Any]] = []
-    best: tuple[float, int | None, float, float] = (math.inf, None, lam_guess, math.inf)
+    best: tuple[float, int | None, float, float, np.ndarray | None] = (
+        math.inf, None, lam_guess, math.inf, None)
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
 
-    def probe(lam: float, p: Programme, phase: str, record: bool = False):  # type: ignore[no-untyped-def]
+    def probe(lam: float, p: Programme, phase: str, record: bool = False,  # type: ignore[no-untyped-def]
+              prices: np.ndarray | None = None):
         nonlocal best
         t0 = time.perf_counter()
-        w, walk = p.value(lam, threads, pool, record=record, deadline=deadline)
+        w, walk = p.value(lam, threads, pool, record=record, deadline=deadline, prices=prices)
         if w is None:  # stopped by the deadline: nothing proved
             return math.inf, None
-        real, floor = bound_at(inst, w, lam)
+        real, floor = bound_at(inst, w, lam, prices)
         repeats = None if walk is None else len(walk) - len({a for a, _ in walk})
         evals.append({"phase": phase, "lam": lam, "bins": p.bins, "memory": p.size,
                       "value": w, "bound": real, "repeats": repeats,
                       "s": round(time.perf_counter() - t0, 3)})
         if real < best[0]:
-            best = (real, floor, lam, w)
+            best = (real, floor, lam, w, None if prices is None else prices.copy())
         return real, walk
 
     try:
@@ -290,22 +307,54 @@ def ng_upper_bound(
                 b = lo + ratio * (hi - lo)
                 fb = probe(1 / b, prog, "price")[0]
         lam = best[2]
-        for _ in range(dssr_rounds):
+        prices = np.zeros(inst.n) if price_rounds > 0 else None
+        theta, stall, last = 1.0, 0, best[0]
+        scale = (final_bins or 0) / bins
+        t_eval = evals[-1]["s"] if evals else 0.0
+        for r in range(dssr_rounds + price_rounds):
             if best[1] is None or time.perf_counter() > deadline:
+                break
+            # keep time for one more round and for the final grid (estimated from the last round)
+            if time.perf_counter() + t_eval * (2.0 + 1.2 * scale) > deadline:
                 break
             if programme_bytes(inst.n, nb.shape[1], bins, True) > max_bytes:
                 break
-            _, walk = probe(lam, Programme(inst, 0, bins, nb=nb), "dssr", record=True)
+            real, walk = probe(lam, Programme(inst, 0, bins, nb=nb),
+                               "dssr" if r < dssr_rounds else "visits", record=True,
+                               prices=prices)
             if walk is None:
                 break
+            t_eval = evals[-1]["s"]
             grown = grow_neighbourhoods(nb, walk, memory_size)
-            if grown.shape == nb.shape and (grown == nb).all():
-                break
+            counts = np.bincount([a for a, _ in walk], minlength=inst.n)
+            grad = (counts - 1.0) / lam  # subgradient of the bound in pi
+            norm = float(grad @ grad)
+            same = grown.shape == nb.shape and bool((grown == nb).all())
+            if prices is None:
+                if same:
+                    break
+            else:
+                if norm == 0.0 and same:
+                    break  # an elementary walk: no price moves it
+                if real < last - 1e-9:
+                    last, stall = real, 0
+                else:
+                    stall += 1
+                    if stall >= 2:
+                        theta, stall = theta / 2, 0
+                goal = 0.9 * best[0] if target is None else min(float(target), best[0])
+                if norm > 0.0:
+                    step = theta * max(real - goal, 0.01 * real) / norm
+                    prices = prices - step * grad
             nb = grown
         if final_bins and best[1] is not None and time.perf_counter() < deadline:
             size = nb.shape[1]
-            if programme_bytes(inst.n, size, final_bins, False) <= max_bytes:
-                probe(lam, Programme(inst, 0, final_bins, nb=nb), "final")
+            fine = final_bins
+            if math.isfinite(deadline) and t_eval > 0:  # a coarser final grid if time is short
+                fit = int(bins * (deadline - time.perf_counter()) / (1.3 * t_eval))
+                fine = min(final_bins, fit)
+            if fine > bins and programme_bytes(inst.n, size, fine, False) <= max_bytes:
+                probe(best[2], Programme(inst, 0, fine, nb=nb), "final", prices=best[4])
     finally:
         if pool is not None:
             pool.shutdown()

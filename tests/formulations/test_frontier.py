@@ -171,3 +171,44 @@ def test_auto_picks_ngroute_beyond_the_labelling() -> None:
     assert exact._auto_method(inst) == "ngroute"
     small = read_instance(ROOT / "instances" / "paper-s500-n15-i1.json")
     assert exact._auto_method(small) == "labelling"
+
+
+def _committed_plans() -> dict[str, int]:
+    """The most units of any committed feasible plan per instance, over every ``results/`` CSV
+    with ``instance`` and ``restored`` columns (runs, benchmarks and references alike)."""
+    best: dict[str, int] = {}
+    for path in sorted((ROOT / "results").rglob("*.csv")):
+        with path.open(newline="") as fh:
+            reader = csv.DictReader(fh)
+            if not {"instance", "restored"} <= set(reader.fieldnames or ()):
+                continue
+            for row in reader:
+                if str(row.get("feasible", "")).strip().lower() in ("0", "false"):
+                    continue
+                try:
+                    units = int(float(row["restored"]))
+                except (TypeError, ValueError):
+                    continue
+                best[row["instance"]] = max(best.get(row["instance"], units), units)
+    return best
+
+
+def test_committed_uniform_bounds_above_every_committed_plan() -> None:
+    """Every ``results/exact/uniform.csv`` row: ``upper_bound >= restored``, its plan feasible,
+    and the bound at least every plan of that instance committed anywhere in ``results/``."""
+    plans = _committed_plans()
+    with (ROOT / "results" / "exact" / "uniform.csv").open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows
+    for row in rows:
+        name, bound, units = row["instance"], int(row["upper_bound"]), int(row["restored"])
+        assert bound >= units, name
+        assert bound >= plans[name], (name, bound, plans[name])
+        if row["exact_status"] == "optimal":
+            assert bound == units, name
+        inst = read_instance(ROOT / "instances" / f"{name}.json")
+        index = {int(a): k for k, a in enumerate(inst.ids)}
+        tour = [index[int(t)] for t in row["tour"].strip("[]").split(",")]
+        sigma = [int(s) for s in row["sigma"].strip("[]").split(",")]
+        assert evaluate(inst, np.asarray(tour), np.asarray(sigma)).feasible, name
+        assert sum(sigma) == units, name
