@@ -10,10 +10,8 @@ Usage: ``python -m benchmarks [--out-dir results/bench] [--quick] [--only PART,.
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import platform
-import sys
 import time
 from pathlib import Path
 
@@ -58,13 +56,19 @@ def bench_evaluator(out_dir: Path, quick: bool = False) -> pd.DataFrame:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks")
+    from benchmarks import _cli
+
+    p = _cli.Parser(prog="python -m benchmarks")
     p.add_argument("--out-dir", type=Path, default=Path("results/bench"))
     p.add_argument("--quick", action="store_true", help="small budgets (smoke run)")
     p.add_argument("--only", default=None, help="parts: evaluator," + ",".join(PARTS))
     args = p.parse_args(argv)
-    args.out_dir.mkdir(parents=True, exist_ok=True)
     only = None if args.only is None else set(args.only.split(","))
+    unknown = sorted((only or set()) - {"evaluator", *PARTS})
+    if unknown:
+        p.error(f"--only: unknown part(s) {', '.join(unknown)}; the parts are evaluator, "
+                + ", ".join(PARTS))
+    _cli.out_dir(args.out_dir, p.prog)
     (args.out_dir / "machine.txt").write_text(
         f"python {platform.python_version()} on {platform.machine()}, "
         f"{platform.processor() or 'unknown cpu'}, numpy {np.__version__}\n"
@@ -83,4 +87,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks import _cli
+
+    _cli.entry("python -m benchmarks", main)

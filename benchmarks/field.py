@@ -14,7 +14,6 @@ Families (:func:`grassland.field.synthetic.random_site`):
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import time
@@ -108,11 +107,16 @@ def summary(rows: list[dict[str, Any]]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from benchmarks import _cli
+
+    p = _cli.Parser(prog="python -m benchmarks.field", description=__doc__.splitlines()[0])
     p.add_argument("--out-dir", type=Path, default=Path("results/field"))
     p.add_argument("--sites", type=int, default=40, help="sites per family (large: half)")
     p.add_argument("--algorithm", default="coop-dp")
     args = p.parse_args(argv)
+    if args.sites < 1:
+        p.error(f"--sites: expected a positive count, got {args.sites}")
+    _cli.out_dir(args.out_dir, p.prog)
     from grassland.core.io import atomic_write_text
 
     rows = []
@@ -133,4 +137,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from benchmarks import _cli
+
+    _cli.entry("python -m benchmarks.field", main)

@@ -14,7 +14,6 @@ when that file exists; otherwise it is proven here by enumeration (:func:`brute_
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import time
@@ -223,12 +222,14 @@ def run(out_dir: Path, quick: bool = False) -> None:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from benchmarks import _cli
+
+    ap = _cli.Parser(prog="python -m benchmarks.heuristics", description=__doc__.splitlines()[0])
     ap.add_argument("--out-dir", type=Path, default=ROOT / "results" / "bench")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", choices=("speed", "quality", "allocation", "paper"))
     args = ap.parse_args()
-    args.out_dir.mkdir(parents=True, exist_ok=True)
+    _cli.out_dir(args.out_dir, ap.prog)
     if args.only == "speed":
         print(bench_speed(args.out_dir, args.quick))
     elif args.only == "quality":
@@ -242,4 +243,6 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from benchmarks import _cli
+
+    _cli.entry("python -m benchmarks.heuristics", main)

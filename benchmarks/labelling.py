@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -306,8 +305,10 @@ def rerun_comparison(
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.labelling")
-    sub = p.add_subparsers(dest="cmd", required=True)
+    from benchmarks import _cli
+
+    p = _cli.Parser(prog="python -m benchmarks.labelling")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_cli.Parser)
     r = sub.add_parser("references")
     r.add_argument("--set", default="paper")
     r.add_argument("--exact-dir", type=Path, default=ROOT / "results" / "exact")
@@ -374,4 +375,6 @@ def _dispatch(args: argparse.Namespace) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks import _cli
+
+    _cli.entry("python -m benchmarks.labelling", main)

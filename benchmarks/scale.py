@@ -776,7 +776,9 @@ def _seed_list(text: str) -> tuple[int, ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m benchmarks.scale")
+    from benchmarks import _cli
+
+    p = _cli.Parser(prog="python -m benchmarks.scale")
     sub = p.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("references", help="prove or bound a family set")
     r.add_argument("--set", required=True, choices=sorted(FAMILY_SETS))
@@ -863,4 +865,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from benchmarks import _cli
+
+    _cli.entry("python -m benchmarks.scale", main)

@@ -330,25 +330,191 @@ def _merge(
     return merged[0].reset_index(drop=True), merged[1].reset_index(drop=True)
 
 
-if __name__ == "__main__":
-    import argparse
+# --- the command: `grassland solve` wall time against T (issue 26) ------------------------------
 
-    ap = argparse.ArgumentParser(prog="python -m benchmarks.time_limits")
+#: (N, capacity, algorithms or None for all) of the command table: every algorithm at N = 50 and
+#: 200 (c = 35), a subset at N = 1000 with c = 10^6 (the case of the memory stops).
+COMMAND_CASES: tuple[tuple[int, int, tuple[str, ...] | None], ...] = (
+    (50, 35, None),
+    (200, 35, None),
+    (1000, 1_000_000, ("chapbilm", "ha-pbilm", "ortools-pbilm", "ortools-dp", "coop-dp",
+                       "exact", "greedy")),
+)  # fmt: skip
+COMMAND_LIMIT = 5.0
+
+
+def command_instance(n: int, capacity: int, folder: Path) -> Path:
+    """``grassland generate --side 1000 --n N --seed 1``, then capacity ``c`` everywhere and
+    the battery of :func:`bench_instance` (twice the nearest-neighbour tour's sigma = 1 energy)."""
+    exe = Path(sys.executable).parent / "grassland"
+    subprocess.run(
+        [str(exe), "generate", "--side", "1000", "--n", str(n), "--seed", "1",
+         "--out-dir", str(folder), "--force"],
+        check=True, stdout=subprocess.DEVNULL,
+    )  # fmt: skip
+    from grassland.core.instance import read_instance
+
+    inst = read_instance(folder / f"custom-s1000-n{n}-i1.json")
+    areas = tuple(Area(a.id, a.x, a.y, a.degradation, capacity) for a in inst.areas)
+    inst = inst.replace(areas=areas, name=f"cmd-n{n}-c{capacity}")
+    battery = 2.0 * min_energy(inst, nearest_neighbour_tour(inst))
+    path = folder / f"{inst.name}.json"
+    write_instance(inst.replace(battery_capacity=float(round(battery))), path)
+    return path
+
+
+def _command_one(name: str, path: Path, limit: float, out: Path, env: dict[str, str]
+                 ) -> dict[str, object]:  # fmt: skip
+    """One ``grassland solve`` in a subprocess: seconds from the launch to the exit and to the
+    solution file's write, its status and what it restored."""
+    import json
+
+    exe = Path(sys.executable).parent / "grassland"
+    out.unlink(missing_ok=True)
+    t0 = time.time()
+    start = time.perf_counter()
+    proc = subprocess.run(
+        [str(exe), "solve", str(path), "-a", name, "--time-limit", f"{limit:g}", "--out",
+         str(out), "--memory-limit", "4G"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, check=False,
+    )  # fmt: skip
+    wall = time.perf_counter() - start
+    row: dict[str, object] = {"algorithm": name, "time_limit_s": limit, "wall_s": round(wall, 2),
+                              "exit": proc.returncode}  # fmt: skip
+    row["written_s"] = round(out.stat().st_mtime - t0, 2) if out.exists() else None
+    row["within"] = wall <= limit + runner.slack(limit)
+    if out.exists():
+        data = json.loads(out.read_text())
+        row["restored"] = data["restored"] if data["feasible"] else None
+        row["status"] = data.get("status", "")
+        row["stop"] = "killed" if "killed" in str(data.get("stopped", "")) else "self"
+        row["upper_bound"] = data.get("upper_bound")
+    else:
+        row.update(restored=None, status="", stop="no file", upper_bound=None)
+        row["note"] = proc.stderr.strip()[-120:]
+    return row
+
+
+def run_command(out_dir: Path, bytecode: bool = False, quick: bool = False) -> pd.DataFrame:
+    """The command table: ``grassland solve --time-limit 5`` wall time, per algorithm and case,
+    into ``time_limits_command.csv`` and ``.md``. ``bytecode``: with a bytecode cache (as a
+    Python that writes ``.pyc`` files has after its first run), else as this environment is."""
+    env = dict(os.environ)
+    cases = COMMAND_CASES[:1] if quick else COMMAND_CASES
+    rows = []
+    load_before = _load()
+    begin = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        if bytecode:
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            env["PYTHONPYCACHEPREFIX"] = str(folder / "pycache")
+        for n, cap, names in cases:
+            path = command_instance(n, cap, folder)
+            for name in names or tuple(algorithms.REGISTRY):
+                if bytecode and n == cases[0][0]:  # fill the cache once, untimed
+                    _command_one(name, path, 1.0, folder / "warm.json", env)
+                row = {"n": n, "capacity": cap,
+                       **_command_one(name, path, COMMAND_LIMIT, folder / "o.json", env)}
+                rows.append(row)
+                print(f"  solve N={n} c={cap} {name}: {row['wall_s']} s {row['stop']} "
+                      f"restored {row['restored']}", flush=True)  # fmt: skip
+    df = pd.DataFrame(rows)
+    suffix = "_bytecode" if bytecode else ""
+    df.to_csv(out_dir / f"time_limits_command{suffix}.csv", index=False)
+    meta = {"load_before": load_before, "load_after": _load(),
+            "seconds": f"{time.perf_counter() - begin:.0f}", "nice": str(os.nice(0)),
+            "date": time.strftime("%Y-%m-%d"),
+            "env": ("with a bytecode cache (PYTHONPYCACHEPREFIX, filled by one untimed run "
+                    "of each algorithm)" if bytecode else "as this environment is: "
+                    f"PYTHONDONTWRITEBYTECODE={os.environ.get('PYTHONDONTWRITEBYTECODE', '')!s}"
+                    " (no .pyc files: every command compiles its imports)")}  # fmt: skip
+    (out_dir / f"time_limits_command{suffix}.md").write_text(_command_markdown(df, meta))
+    return df
+
+
+def _command_markdown(df: pd.DataFrame, meta: dict[str, str]) -> str:
+    t = COMMAND_LIMIT
+    lines = [
+        "# `grassland solve --time-limit T`: the command's wall time (issue 26)",
+        "",
+        f"Each cell: one `grassland solve INSTANCE -a NAME --time-limit {t:g} --memory-limit 4G` "
+        "in a subprocess, timed from the launch to the exit (`wall`) and to the solution "
+        f"file's write (`written`); the promise is wall <= T + max(10 %, 1 s) = "
+        f"{t + runner.slack(t):g} s. `stop`: `self` the algorithm stopped, `killed` the guard "
+        "stopped it at its hard stop (the plan is then the best one published, or the "
+        "nearest-neighbour first plan). `restored` re-scored by the evaluator (`-` no plan); "
+        "`bound` the exact run's upper bound.",
+        "",
+        f"Instances: `grassland generate --side 1000 --n N --seed 1`, capacity c everywhere and "
+        f"the battery twice the nearest-neighbour tour's sigma = 1 energy. Python {meta['env']}.",
+        "",
+        f"Measured {meta['date']} on a shared 2-core machine (other engineers' jobs running), one "
+        f"command at a time under `nice -n {meta['nice']}`; load average {meta['load_before']} "
+        f"before, {meta['load_after']} after; {meta['seconds']} s in all. Not a quiet machine: "
+        "start-up and imports take 2-4 times what they take on an idle core.",
+        "",
+    ]
+    for (n, cap), part in df.groupby(["n", "capacity"], sort=True):
+        lines += [f"## N = {n}, capacity {cap:,}", "",
+                  "| algorithm | wall s | written s | within | stop | status | restored | bound |",
+                  "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in part.itertuples():
+            restored = "-" if pd.isna(r.restored) else f"{int(r.restored)}"
+            bound = "" if pd.isna(r.upper_bound) else f"{int(r.upper_bound)}"
+            written = "-" if pd.isna(r.written_s) else f"{r.written_s:.2f}"
+            lines.append(f"| {r.algorithm} | {r.wall_s:.2f} | {written} | "
+                         f"{'yes' if r.within else '**no**'} | {r.stop} | {r.status or ''} | "
+                         f"{restored} | {bound} |")  # fmt: skip
+        lines.append("")
+    over = df[~df["within"]]
+    lines += ["## Summary", "",
+              f"{len(df)} commands; {len(df) - len(over)} back within T + slack, {len(over)} over"
+              + (": " + ", ".join(f"{r.algorithm} (N = {r.n}, {r.wall_s:.2f} s)"
+                                  for r in over.itertuples()) if len(over) else "")
+              + f"; {int(df['restored'].isna().sum())} without a plan; wall "
+              f"{df['wall_s'].min():.2f} to {df['wall_s'].max():.2f} s.", ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from benchmarks import _cli
+
+    ap = _cli.Parser(prog="python -m benchmarks.time_limits")
     ap.add_argument("out_dir", nargs="?", default="results/bench", type=Path)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--algorithms", default=None, help="re-run only these (comma-separated)")
     ap.add_argument(
         "--cases", default=None, help="re-run only these N:capacity tables (comma-separated)"
     )
-    ns = ap.parse_args()
-    ns.out_dir.mkdir(parents=True, exist_ok=True)
+    ap.add_argument("--command", action="store_true",
+                    help="only the command table: grassland solve --time-limit 5, wall time")
+    ap.add_argument("--bytecode", action="store_true",
+                    help="with --command: with a bytecode cache (as after a first run)")
+    ns = ap.parse_args(argv)
     try:
         chosen = None if ns.cases is None else [
             (int(n), int(c)) for n, c in (x.split(":") for x in ns.cases.split(","))
         ]  # fmt: skip
     except ValueError:
         ap.error(f"--cases: expected N:capacity pairs such as 1000:1000000, got {ns.cases!r}")
-    run(
-        ns.out_dir, quick=ns.quick, cases=chosen,
-        only=None if ns.algorithms is None else ns.algorithms.split(","),
-    )  # fmt: skip
+    only = None if ns.algorithms is None else ns.algorithms.split(",")
+    unknown = [a for a in only or () if a not in algorithms.REGISTRY]
+    if unknown:
+        ap.error(f"--algorithms: unknown {', '.join(unknown)}")
+    if ns.bytecode and not ns.command:
+        ap.error("--bytecode goes with --command")
+    if ns.command and (only is not None or chosen is not None):
+        ap.error("--command measures its own cases; --algorithms and --cases are for the others")
+    _cli.out_dir(ns.out_dir, ap.prog, "OUT_DIR")
+    if ns.command:
+        run_command(ns.out_dir, bytecode=ns.bytecode, quick=ns.quick)
+        return 0
+    run(ns.out_dir, quick=ns.quick, cases=chosen, only=only)
+    return 0
+
+
+if __name__ == "__main__":
+    from benchmarks import _cli
+
+    _cli.entry("python -m benchmarks.time_limits", main)

@@ -44,7 +44,12 @@ FAKE = textwrap.dedent(
 def fake(tmp_path, monkeypatch):
     (tmp_path / "fake_alg_mod.py").write_text(FAKE)
     monkeypatch.syspath_prepend(str(tmp_path))
-    spec = AlgorithmSpec("fake-test", "reference", "fake_alg_mod:solve", "test double")
+    # search_path: a worker process imports the module from there. A loky worker reused from an
+    # earlier test (joblib keeps its executor) was started with that test's sys.path, without
+    # this tmp_path: without it the module is not found there and every joblib row is an error
+    # (the order-dependent failure after tests/app/test_plugins.py)
+    spec = AlgorithmSpec("fake-test", "reference", "fake_alg_mod:solve", "test double",
+                         search_path=str(tmp_path))  # fmt: skip
     monkeypatch.setitem(algorithms.REGISTRY, spec.name, spec)
     return spec
 
