@@ -251,17 +251,16 @@ def _choose_members(
     restored = sum(plan[1])
     while restored == sum(int(remaining[i]) for i in members):
         order, _ = plan
-        pts = [np.zeros(2)] + [xy[i] for i in order] + [np.zeros(2)]
-
-        def detour(c: int, pts: list[np.ndarray] = pts) -> float:
-            p = xy[c]
-            return min(
-                float(np.hypot(*(pts[t] - p)) + np.hypot(*(pts[t + 1] - p)))
-                - float(np.hypot(*(pts[t] - pts[t + 1])))
-                for t in range(len(pts) - 1)
-            )
-
-        cands = sorted((c for c in open_ if c not in members), key=lambda c: (detour(c), c))
+        pts = np.array([np.zeros(2)] + [xy[i] for i in order] + [np.zeros(2)])
+        rest = [c for c in open_ if c not in members]
+        if not rest:
+            break
+        # cheapest insertion detour of every candidate at once (vectorised: large sites)
+        cxy = np.array([xy[c] for c in rest])
+        to = np.hypot(cxy[:, None, 0] - pts[None, :, 0], cxy[:, None, 1] - pts[None, :, 1])
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        detour = (to[:, :-1] + to[:, 1:] - seg[None, :]).min(axis=1)
+        cands = [rest[k] for k in np.lexsort((np.array(rest), detour))]
         for c in cands[:8]:
             trial = _construct_plan(model, sorted(members + [c]), remaining)
             if trial is None or sum(trial[1]) <= restored:

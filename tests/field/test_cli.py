@@ -107,7 +107,9 @@ def _check_outputs(out: Path, until_done: bool, profile_name: str = "agras-t40")
         assert root.tag == f"{{{KML}}}kml"
         points = root.findall(f".//{{{KML}}}Point/{{{KML}}}coordinates")
         assert len(points) == trip["restored"]
-        sowing = [(float(a), float(b)) for a, b, *_ in (t.text.strip().split(",") for t in points)]
+        sowing = [
+            (float(a), float(b)) for a, b, *_ in (str(t.text).strip().split(",") for t in points)
+        ]
         wps = [(it["params"][5], it["params"][4]) for it in items if it["command"] == 16]
         assert np.allclose(sowing, wps[:-1], atol=1e-7)  # the circles, then the base
         assert len(root.findall(f".//{{{KML}}}LineString")) == 1

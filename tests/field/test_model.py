@@ -51,6 +51,7 @@ def test_core_evaluator_equals_the_si_formula(model: FieldModel) -> None:
         expected = si_energy(p, legs, loads, list(sigma), degr, model.work_power_w)
         assert ev.total == pytest.approx(expected, rel=1e-12)
         assert model.kg(ev.loads[0]) == pytest.approx(sum(seeds), rel=1e-12)
+        assert model.seed_cap_kg is not None
         cap = model.seed_cap_kg * (1 + 1e-9)
         assert ev.feasible == (expected <= p.usable_energy_j * (1 + 1e-9) and sum(seeds) <= cap)
 
@@ -68,6 +69,7 @@ def test_flight_time(model: FieldModel) -> None:
     inst = model.instance([i], [a.capacity], "t")
     t = model.trip_time_s(inst, np.array([0]), np.array([10]))
     d = float(np.hypot(*a.centre))
+    assert p.accel_m_s2 is not None
     hop = 2 * math.sqrt(2 * p.circle_radius_m / p.accel_m_s2)  # stop-and-go, never at cruise
     expected = 2 * d / p.cruise_speed_m_s + 10 * (
         p.photo_time_s + hop + p.seed_kg(a.degradation) * p.seeding_time_s_per_kg

@@ -59,7 +59,7 @@ def test_paper_profile_reproduces_the_benchmark_model_exactly(model: FieldModel)
 def test_the_planning_charge_bounds_the_work_at_actual_mass(model: FieldModel) -> None:
     """Sowing and photo as flown (falling mass) never exceed what the planning charged."""
     assert model.work_power_w is not None and model.seed_cap_kg is not None
-    assert model.seed_cap_kg < T40.hopper_kg  # the cap is the battery's, not the hopper's
+    assert T40.hopper_kg is not None and model.seed_cap_kg < T40.hopper_kg  # battery, not hopper
     i = model.restorable[0]
     a = model.site.areas[i]
     q = T40.seed_kg(a.degradation)
