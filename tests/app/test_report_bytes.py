@@ -3,15 +3,12 @@ order the store received its runs in; and the claims' verdicts follow from the t
 
 from __future__ import annotations
 
-import csv
-import re
 from pathlib import Path
 
 import pytest
 
 from grassland.app import algorithms, campaign, report
 from grassland.app.records import RunRecord
-from grassland.app.report.stats import ALPHA
 from grassland.app.store import Store
 from grassland.core.instance import read_instance
 from tests.conftest import INSTANCES, ROOT
@@ -89,38 +86,15 @@ def test_timings_are_kept_apart(first):
             assert b"runtime" not in data and b"mean s" not in data, name
 
 
-def _verdict(rows: dict[str, dict[str, str]], scopes: list[str], overall: str = "all") -> str:
-    """The rule of claims.md, applied independently to tables/wilcoxon.csv."""
-    ahead = [float(rows[s]["mean diff"]) > 0 for s in scopes]
-    if not any(ahead):
-        return "fails"
-    joint = rows[overall]
-    ok = float(joint["p Holm"]) < ALPHA and float(joint["mean diff"]) > 0
-    return "holds" if all(ahead) and ok else "mixed"
+def test_claims_verdicts_follow_from_the_gaps_table(first, tmp_path):
+    """The rule of claims.md (the layout as unit, issue 24), applied independently to
+    tables/gaps.csv by tests/app/test_claims_tables.py's recomputation."""
+    from tests.app.test_claims_tables import KEYS, means_of_gaps, recompute, shown
 
-
-def test_claims_verdicts_follow_from_the_wilcoxon_table(first):
-    files = first
-    table: dict[str, dict[str, dict[str, str]]] = {}
-    for row in csv.DictReader(files["tables/wilcoxon.csv"].decode().splitlines()):
-        table.setdefault(row["Comparison"], {})[row["Scope"]] = row
-    scopes = [s for s in table["CHAPBILM vs HA-PBILM"] if s != "all"]
-    claims = files["claims.md"].decode()
-    summary = dict(re.findall(r"\| \d +\| (.+?) +\| \*\*(\w+)\*\* \|", claims))
-
-    noncoop = [_verdict(table[f"CHAPBILM vs {r}"], scopes)
-               for r in ("HA-PBILM", "HA-PBIL", "OR-Tools-PBILM", "OR-Tools-PBIL")]  # fmt: skip
-    expect = "holds" if all(v == "holds" for v in noncoop) else (
-        "fails" if all(v == "fails" for v in noncoop) else "mixed")  # fmt: skip
-    assert summary["CHAPBILM beats each noncooperative variant in every scenario"] == expect
-    mrels = [_verdict(table[k], scopes) for k in ("CHAPBILM vs CHAPBIL", "HA-PBILM vs HA-PBIL",
-                                                   "OR-Tools-PBILM vs OR-Tools-PBIL")]  # fmt: skip
-    expect = "holds" if all(v == "holds" for v in mrels) else (
-        "fails" if all(v == "fails" for v in mrels) else "mixed")  # fmt: skip
-    assert summary["MRELS improves PBIL"] == expect
-    chails = [s for s in scopes if s not in ("500x500", "900x900", "without 500x500 and 900x900")]
-    assert summary["CHAPBILM beats CHAILS except at 500 and 900"] == _verdict(
-        table["CHAPBILM vs CHAILS"], chails, "without 500x500 and 900x900")
+    (tmp_path / "gaps.csv").write_bytes(first["tables/gaps.csv"])
+    expected = recompute(*means_of_gaps(tmp_path / "gaps.csv"))
+    rows = shown(first["claims.md"].decode())
+    assert [r[2] for r in rows] == [expected[k] for k in KEYS if k in expected]
 
 
 def test_records_of_the_store_keep_their_evaluation_counts(mini):

@@ -177,14 +177,25 @@ def embed_in_readme(readme: Path, results_dir: Path) -> bool:
     blocks = []
     if not has_paper:
         blocks.append(
-            f"The paper-scale campaign (`make compare SET=paper RUNS=30`, `{rel}/paper/`: the "
-            "paper's 30 instances at its size, N = 15, 30 runs) is not in this checkout yet; "
-            "when it is, it is the headline here."
+            f"The paper-scale campaign (`make compare SET=paper RUNS=30`, `{rel}/paper/`: this "
+            "suite's 30 instances at the paper's size, N = 15, 30 runs) is not in this checkout "
+            "yet; when it is, it is the headline here."
         )
     for p in parts:
         name = p.parent.name
+        note = ""
         if name == PAPER_CAMPAIGN:
-            title = f"Headline: campaign `{name}`, the paper's instances at its size"
+            title = f"Headline: campaign `{name}`, the suite's instances at the paper's size"
+            note = (
+                "\n\nWhat these are: the suite's own instances, drawn by its generator from the "
+                "paper's description of its scenarios (the paper publishes none): 5 layouts, "
+                "each scaled to the six scenarios. The defaults of the paper's vague points "
+                "(the *readings*, docs/heuristics.md) were **selected on this same set**, by "
+                "matching the signs of the paper's Table 6; the verdicts below use the layout as "
+                "the unit of inference, and the table says which of them survive every "
+                "admissible reading, a held-out set fixed in advance and matched budgets "
+                f"([claims.md]({rel}/{name}/claims.md))."
+            )
         else:
             title = f"Campaign `{name}`" + (" (secondary)" if has_paper else "")
         campaign = p.read_text(encoding="utf-8")
@@ -192,7 +203,7 @@ def embed_in_readme(readme: Path, results_dir: Path) -> bool:
         head = rebase_links(head, f"{rel}/{name}")
         body = rebase_links("\n\n".join(_sections(campaign, README_SECTIONS)), f"{rel}/{name}")
         fig = f"![Performance profile, {name}]({rel}/{name}/figures/performance_profile.png)"
-        blocks.append(f"### {title}\n\n{head}\n\n{body}\n\n{fig}")
+        blocks.append(f"### {title}\n\n{head}{note}\n\n{body}\n\n{fig}")
     generated = (
         f"{README_BEGIN}\n\nEvery table, figure and claim of every campaign: "
         f"[{rel}/README_results.md]({rel}/README_results.md).\n\n"

@@ -260,3 +260,107 @@ def at_budget(sc: pd.DataFrame, budget: float) -> pd.DataFrame:
         for h, t, s in zip(out["history"], out["total_evaluations"], out["score"], strict=True)
     ]
     return out
+
+
+# --- the layout as the unit of inference (issue 24) ---------------------------------------------
+
+#: Resamples and seed of the bootstrap over layouts.
+BOOTSTRAP_RESAMPLES = 9999
+BOOTSTRAP_SEED = 0
+
+
+def layout_of(instance: str) -> str:
+    """The layout of an instance: its name without the scenario (``paper-s500-n15-i3`` ->
+    ``paper-n15-i3``). The generator draws a layout from its seed alone and scales it by the
+    side, so the instances of one seed across the six scenarios are one layout."""
+    import re
+
+    return re.sub(r"-s\d+-", "-", instance, count=1)
+
+
+def instance_means(sc: pd.DataFrame) -> pd.DataFrame:
+    """Each algorithm's mean score over its runs of each instance: columns ``instance``,
+    ``side``, ``layout``, ``algorithm``, ``mean``, ``runs``."""
+    g = sc.groupby(["instance", "side", "algorithm"])["score"]
+    out = g.agg(mean="mean", runs="count").reset_index()
+    out["side"] = out["side"].astype(int)
+    out["layout"] = [layout_of(str(i)) for i in out["instance"]]
+    return out[["instance", "side", "layout", "algorithm", "mean", "runs"]]
+
+
+def layout_differences(means: pd.DataFrame, a: str, b: str, sides: Sequence[int]) -> pd.DataFrame:
+    """Per layout, over its instances in ``sides``: the mean of ``a`` and of ``b`` and their
+    difference ``d`` (only instances both ran); index ``layout``."""
+    sub = means[means["side"].isin([int(s) for s in sides])]
+    wide = sub.pivot_table(index=["layout", "instance"], columns="algorithm", values="mean")
+    if a not in wide.columns or b not in wide.columns:
+        return pd.DataFrame(columns=["a", "b", "d"])
+    pair = wide[[a, b]].dropna()
+    per = pair.groupby(level="layout").mean()
+    per.columns = ["a", "b"]
+    per["d"] = per["a"] - per["b"]
+    return per
+
+
+def least_p(n: int) -> float:
+    """The smallest two-sided p-value an exact signed-rank (or sign) test can give on ``n``
+    units: ``2 / 2**n`` (all differences of one sign); 1 without units."""
+    return 1.0 if n < 1 else min(1.0, 2.0 / 2.0**n)
+
+
+def bootstrap_improvement(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """95 % percentile bootstrap interval over the units (paired) of ``100 (sum a - sum b) /
+    sum b``; NaNs with fewer than two units or when it is undefined."""
+    from scipy import stats as st
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 2 or b.sum() <= 0 or np.all(a - b == (a - b)[0]):
+        v = 100.0 * (a.sum() - b.sum()) / b.sum() if len(a) and b.sum() > 0 else np.nan
+        return (float(v), float(v)) if len(a) >= 2 else (np.nan, np.nan)
+
+    def stat(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+        sy = np.sum(y, axis=axis)
+        return np.asarray(100.0 * (np.sum(x, axis=axis) - sy) / np.where(sy > 0, sy, np.nan))
+
+    res = st.bootstrap((a, b), stat, paired=True, vectorized=True, method="percentile",
+                       n_resamples=BOOTSTRAP_RESAMPLES,
+                       rng=np.random.default_rng(BOOTSTRAP_SEED))  # fmt: skip
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def beats_verdict(ahead: Sequence[bool], significant: bool) -> str:
+    """'A beats B' from its per-scenario directions and its joint layout test: ``holds`` (ahead
+    in every scenario, joint test significant with A ahead), ``consistent`` (ahead in every
+    scenario, not significant), ``fails`` (ahead in none), ``mixed`` (otherwise, or no scenario)."""
+    if not ahead:
+        return "mixed"
+    if not any(ahead):
+        return "fails"
+    if all(ahead):
+        return "holds" if significant else "consistent"
+    return "mixed"
+
+
+def combine_verdicts(verdicts: Sequence[str]) -> str:
+    """All hold: ``holds``; all fail: ``fails``; all hold or are consistent: ``consistent``;
+    otherwise (or none): ``mixed``."""
+    if verdicts and all(v == "holds" for v in verdicts):
+        return "holds"
+    if verdicts and all(v == "fails" for v in verdicts):
+        return "fails"
+    if verdicts and all(v in ("holds", "consistent") for v in verdicts):
+        return "consistent"
+    return "mixed"
+
+
+def exception_verdict(significant: Sequence[bool], testable: bool) -> str:
+    """'A and B are comparable in these scenarios': ``holds`` when no layout test is
+    significant, ``fails`` when all are, ``mixed`` when some are; ``consistent`` when the layouts
+    are too few for a test to reach ``ALPHA`` (nothing could have been found)."""
+    if not significant:
+        return "mixed"
+    if not testable:
+        return "consistent"
+    if not any(significant):
+        return "holds"
+    return "fails" if all(significant) else "mixed"
