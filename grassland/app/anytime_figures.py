@@ -34,7 +34,7 @@ import pandas as pd  # noqa: E402
 
 from grassland.app.figures import save_figure  # noqa: E402
 from grassland.app.report import load  # noqa: E402
-from grassland.app.report.names import label, ordered  # noqa: E402
+from grassland.app.report.names import PALETTE, colour_index, label, ordered  # noqa: E402
 from grassland.core.instance import Instance  # noqa: E402
 
 #: (label, eps) of the fixed targets: the reference value, within 1 %, within 5 %.
@@ -47,9 +47,9 @@ FIGURES = (
 )
 
 
-def _colour(name: str, names: Sequence[str]) -> Any:
-    order = ordered(names)
-    return plt.get_cmap("tab20")(order.index(name) % 20 if name in order else 0)
+def _colour(name: str, names: Sequence[str] = ()) -> Any:
+    """The algorithm's colour, by its name alone: the same in every figure (``names`` unused)."""
+    return plt.get_cmap(PALETTE)(colour_index(name))
 
 
 def _points(history: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

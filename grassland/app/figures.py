@@ -26,18 +26,18 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from grassland.app.report.load import Campaign  # noqa: E402
-from grassland.app.report.names import label, ordered  # noqa: E402
+from grassland.app.report.names import PALETTE, colour_index, label, ordered  # noqa: E402
 from grassland.app.report.plans import ScenarioPlans  # noqa: E402
 from grassland.core.instance import Instance  # noqa: E402
 from grassland.core.io import atomic_write_bytes  # noqa: E402
 
 
 def _style(name: str, names: Sequence[str]) -> dict[str, Any]:
-    """A distinct colour per algorithm; solid for cooperative, dashed for the others."""
+    """The algorithm's colour (:func:`grassland.app.report.names.colour_index`, shared by every
+    figure); solid for cooperative, dashed for the others."""
     from grassland.app import algorithms
 
-    order = ordered(names)
-    colour = plt.get_cmap("tab20")(order.index(name) % 20) if name in order else "k"
+    colour = plt.get_cmap(PALETTE)(colour_index(name))  # by name: one colour in every figure
     kind = algorithms.REGISTRY[name].kind if name in algorithms.REGISTRY else ""
     return {"color": colour, "ls": "-" if kind == "cooperative" else "--"}
 
@@ -118,6 +118,8 @@ def mean_curve_evaluations(
 def convergence(sc: pd.DataFrame, names: Sequence[str], out_dir: Path) -> list[Path]:
     sides = sorted(sc["side"].unique())
     written: list[Path] = []
+    recorded = any(h and (h.get("generations") or h.get("evaluations"))
+                   for h in sc["history"] if isinstance(h, dict))  # fmt: skip
     for kind in ("generations", "evaluations"):
         fig, axes = _panels(len(sides))
         drawn = False
@@ -139,12 +141,17 @@ def convergence(sc: pd.DataFrame, names: Sequence[str], out_dir: Path) -> list[P
             if kind == "evaluations":
                 ax.set_xscale("log")
             ax.grid(alpha=0.3)
+        if not drawn and not recorded:  # no run recorded a history (greedy alone): no figure
+            plt.close(fig)
+            for ext in ("png", "pdf"):  # nor one left from an earlier write
+                (out_dir / f"convergence_{kind}.{ext}").unlink(missing_ok=True)
+            continue
         if drawn:
             handles, labels = next(iter(axes)).get_legend_handles_labels()
             fig.legend(handles, labels, loc="lower center", ncol=min(6, len(labels) or 1),
                        bbox_to_anchor=(0.5, -0.02), frameon=False)  # fmt: skip
         else:
-            fig.text(0.5, 0.01, "no run recorded a history", ha="center")
+            fig.text(0.5, 0.01, f"no run recorded a history of {kind}", ha="center")
         fig.suptitle(f"Mean best-so-far against {kind}")
         fig.tight_layout(rect=(0, 0.06, 1, 0.96))
         written += save_figure(fig, out_dir, f"convergence_{kind}")
@@ -158,17 +165,22 @@ def _draw_plan(
     caps = {a.id: a.capacity for a in inst.areas}
     pts = [inst.base] + [xy[i] for i in ids] + [inst.base]
     ax.plot(*zip(*pts, strict=True), "-", color="tab:blue", lw=1.2, zorder=1)
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):  # the direction of flight
+        mid = (x0 + 0.55 * (x1 - x0), y0 + 0.55 * (y1 - y0))
+        ax.annotate("", xy=mid, xytext=(x0, y0), zorder=1,
+                    arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 1.2,
+                                "mutation_scale": 14, "shrinkA": 0, "shrinkB": 0})  # fmt: skip
     for i, s in zip(ids, sigma, strict=False):
         x, y = xy[i]
         share = s / max(caps[i], 1)
         ax.scatter([x], [y], s=30 + 170 * share, c=[[0.1, 0.6 * share + 0.3, 0.1]],
                    edgecolors="k", linewidths=0.5, zorder=2)  # fmt: skip
-        ax.annotate(f"{i}:{s}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.annotate(f"{i}:{s}", (x, y), textcoords="offset points", xytext=(5, 5), fontsize=10)
     for a in inst.areas:
         if not a.restorable:
             ax.scatter([a.x], [a.y], marker="x", c="grey", zorder=2)
     ax.scatter([inst.base[0]], [inst.base[1]], marker="s", c="tab:red", s=50, zorder=3)
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title, fontsize=11)
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.2)
 
@@ -178,20 +190,30 @@ def paths(
 ) -> list[Path]:
     by_name = {i.name: i for i in instances}
     scen = [s for s, p in plans.items() if p.shortest is not None or p.optimal is not None]
-    fig, axes = plt.subplots(max(1, len(scen)), 2, figsize=(9, 4.2 * max(1, len(scen))),
+    # two scenarios per row (shortest and optimal side by side): 6 scenarios are 3 rows of 4
+    per_row = 2 if len(scen) > 1 else 1
+    rows = max(1, -(-len(scen) // per_row))
+    fig, grid = plt.subplots(rows, 2 * per_row, figsize=(8 * per_row, 6.2 * rows),
                              squeeze=False)  # fmt: skip
+    cells = [grid[r][c:c + 2] for r in range(rows) for c in range(0, 2 * per_row, 2)]
+    for pair in cells[len(scen):]:
+        for ax in pair:
+            ax.set_visible(False)
+    axes = cells or [grid[0]]
     for row, s in zip(axes, scen, strict=False):
         inst = by_name[plans[s].instance]
         for ax, kind in zip(row, ("shortest", "optimal"), strict=True):
             plan = getattr(plans[s], kind)
             if plan is not None:
                 _draw_plan(ax, inst, plan.ids, plan.sigma,
-                           f"{s} {inst.name}: {kind} path, restored {sum(plan.sigma)}")  # fmt: skip
+                           f"{s} {inst.name}\n{kind} path, restored {sum(plan.sigma)}")  # fmt: skip
             else:
                 ax.set_visible(False)
     if not scen:
-        axes[0][0].text(0.5, 0.5, "no plan to draw", ha="center")
-    fig.suptitle("Shortest and optimal paths (label id:sigma; marker size ~ sigma / capacity)")
+        grid[0][0].set_visible(True)
+        grid[0][0].text(0.5, 0.5, "no plan to draw", ha="center")
+    fig.suptitle("Shortest and optimal paths (label id:sigma; marker size ~ sigma / capacity; "
+                 "arrows: direction of flight from the base, red square)", fontsize=13)
     fig.tight_layout(rect=(0, 0, 1, 0.98))
     return save_figure(fig, out_dir, "paths")
 

@@ -37,3 +37,20 @@ def rank(name: str) -> int:
 
 def ordered(names: Sequence[str]) -> list[str]:
     return sorted(dict.fromkeys(names), key=lambda n: (rank(n), n))
+
+
+#: Colours of the figures: matplotlib's ``tab20`` palette, one slot per algorithm name.
+PALETTE = "tab20"
+_PALETTE_SIZE = 20
+
+
+def colour_index(name: str) -> int:
+    """The ``tab20`` slot of ``name``, the same in every figure of every campaign: the built-ins
+    by their place in :data:`ORDER`, any other name by a checksum of its spelling among the
+    slots the built-ins leave free."""
+    import zlib
+
+    if name in ORDER:
+        return ORDER.index(name) % _PALETTE_SIZE
+    free = _PALETTE_SIZE - len(ORDER)
+    return len(ORDER) + zlib.crc32(name.encode()) % free

@@ -16,6 +16,7 @@ grouped headers (``\\multicolumn`` with ``\\cmidrule`` under each group).
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -200,17 +201,34 @@ def tex_escape(s: str) -> str:
 
 
 _tex = tex_escape
+_CODE = re.compile(r"`([^`]*)`")
+_LABEL_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
-def to_latex(t: Table) -> str:
+def tex_note(s: str) -> str:
+    """A note as LaTeX text: escaped, its markdown code spans (```tables/timings```) as
+    ``\\texttt``, never as backticks."""
+    parts = _CODE.split(s)  # odd items: the insides of code spans
+    return "".join(rf"\texttt{{{_tex(p)}}}" if i % 2 else _tex(p) for i, p in enumerate(parts))
+
+
+def tex_label(t: Table, campaign: str | None = None) -> str:
+    """``tab:CAMPAIGN:NAME`` (``tab:NAME`` without a campaign): unique across the campaigns of
+    one document; characters a label should not hold become ``-``."""
+    parts = [campaign, t.name] if campaign else [t.name]
+    return "tab:" + ":".join(_LABEL_UNSAFE.sub("-", p).strip("-") or "x" for p in parts)
+
+
+def to_latex(t: Table, campaign: str | None = None) -> str:
     """A booktabs table, every metric side by side (two-level columns as ``\\multicolumn``
-    groups with cmidrules), scaled or set sideways when wide; the best of each row bold."""
+    groups with cmidrules), scaled or set sideways when wide; the best of each row bold. Its
+    label names ``campaign`` too (:func:`tex_label`)."""
     frame = shown(t)
     k = frame.index.nlevels
     ncol = len(frame.columns)
     env = "sidewaystable" if k + ncol > SIDEWAYS_COLUMNS else "table"
     lines = [rf"\begin{{{env}}}[htbp]", r"\centering", rf"\caption{{{_tex(t.title)}}}",
-             rf"\label{{tab:{t.name}}}"]  # fmt: skip
+             rf"\label{{{tex_label(t, campaign or t.campaign or None)}}}"]  # fmt: skip
     scaled = k + ncol > SCALED_COLUMNS
     if scaled:
         lines.append(r"\resizebox{\textwidth}{!}{%")
@@ -259,15 +277,19 @@ def to_latex(t: Table) -> str:
     if scaled:
         lines.append("}")
     if t.notes:
-        lines.append(r"\par\smallskip\footnotesize " + " ".join(_tex(n) for n in t.notes))
+        lines.append(r"\par\smallskip\footnotesize " + " ".join(tex_note(n) for n in t.notes))
     lines.append(rf"\end{{{env}}}")
     return "\n".join(lines) + "\n"
 
 
-def write_table(t: Table, out_dir: Path) -> list[Path]:
+def write_table(t: Table, out_dir: Path, campaign: str | None = None) -> list[Path]:
+    """``t`` as ``NAME.md``, ``.csv`` and ``.tex`` in ``out_dir``; the LaTeX label names the
+    campaign (default: the table's, :attr:`Table.campaign`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    for ext, render in (("md", to_markdown), ("csv", to_csv), ("tex", to_latex)):
+    renders: tuple[tuple[str, Any], ...] = (
+        ("md", to_markdown), ("csv", to_csv), ("tex", lambda x: to_latex(x, campaign)))
+    for ext, render in renders:
         p = out_dir / f"{t.name}.{ext}"
         atomic_write_text(p, render(t))
         paths.append(p)

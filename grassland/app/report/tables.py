@@ -47,6 +47,8 @@ class Table:
     compare: tuple[Any, ...] = ()
     column_better: dict[Any, str] = field(default_factory=dict)
     formats: dict[Any, str] = field(default_factory=dict)  # column: format spec of its floats
+    #: the campaign the table belongs to (its LaTeX label names it: unique across campaigns)
+    campaign: str = ""
 
 
 #: Restored totals: the highest Best and Avg of a row is the best; SD has no better side.
@@ -76,7 +78,8 @@ def _with_paper(ours: pd.DataFrame, names: Sequence[str], paper_n: bool) -> pd.D
                 if rep is not None:
                     for s, v in zip(STATS, rep, strict=True):
                         vals[(label(a), s)] = v
-            rows[(f"{side}x{side}", "paper")] = vals
+            if vals.notna().any():  # no row of dashes for algorithms the paper never ran
+                rows[(f"{side}x{side}", "paper")] = vals
     out = pd.DataFrame(rows).T
     out.index.names = ["Scenario", "Source"]
     return out
@@ -130,10 +133,10 @@ def improvement_table(c: Campaign) -> Table | None:
     for side in ours.index:
         rows[(f"{side}x{side}", "ours")] = {label(a): ours.loc[side, a] for a in others}
         if paper and int(side) in paper_numbers.SIDES:
-            rows[(f"{side}x{side}", "paper")] = {
-                label(a): paper_numbers.IMPROVEMENT.get(a, {}).get(int(side), np.nan)
-                for a in others
-            }
+            theirs = {label(a): paper_numbers.IMPROVEMENT.get(a, {}).get(int(side), np.nan)
+                      for a in others}  # fmt: skip
+            if any(not np.isnan(v) for v in theirs.values()):  # else a row of dashes
+                rows[(f"{side}x{side}", "paper")] = theirs
     frame = pd.DataFrame(rows).T
     frame.index.names = ["Scenario", "Source"]
     notes = ["Percentage improvement of CHAPBILM's average restored total over each algorithm's "
@@ -401,6 +404,13 @@ def timings_table(c: Campaign) -> Table:
 def build_tables(c: Campaign) -> list[Table]:
     """Every table of the campaign, in the order the campaign README shows them (timings last,
     and not in the README)."""
+    tables = _tables(c)
+    for t in tables:
+        t.campaign = c.name
+    return tables
+
+
+def _tables(c: Campaign) -> list[Table]:
     tables = [summary_table(c)]
     if not len(c.scored):
         return tables
