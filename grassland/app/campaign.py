@@ -512,6 +512,10 @@ def add_arguments(c: argparse.ArgumentParser) -> None:
                    help="the run store (default: OUT_DIR/campaign/runs.sqlite)")
     c.add_argument("--exact-dir", type=Path, default=None,
                    help="exact references (default: OUT_DIR/exact, then the shipped ones)")
+    c.add_argument("--baseline", default=None, metavar="paper|FOLDER",
+                   help="run only the given algorithms, on the instances, runs and seed of a "
+                   "campaign whose runs are shipped (paper: results/paper/runs.csv.gz), and "
+                   "report them beside its algorithms' runs, in a folder of their own")
     c.add_argument("--require-references", action="store_true",
                    help="refuse a campaign with an instance that has no reference (an optimum "
                    "or bound), instead of measuring its gaps against the best run")
@@ -579,6 +583,7 @@ def command(args: argparse.Namespace) -> int:
     quiet, verbose = getattr(args, "quiet", False), getattr(args, "verbose", False)
     # every value first: nothing runs before all of them are known to be good
     names = _names(args)
+    base = _baseline(args, names) if getattr(args, "baseline", None) else None
     if not names:
         raise InputError("no algorithm to run")
     if args.jobs is not None:
@@ -606,6 +611,8 @@ def command(args: argparse.Namespace) -> int:
     validate.output_dir(args.out_dir)
     files, label = _instance_files(args)
     instances = [read_instance(f) for f in files]
+    if base is not None:
+        _same_instances(args, instances, base[2])
     validate.unique_instance_names(instances, files)
     specs = [algorithms.get(name) for name in names]
     db = args.db or args.out_dir / "campaign" / "runs.sqlite"
@@ -651,8 +658,14 @@ def command(args: argparse.Namespace) -> int:
     keys = list(zip(frame["instance"], frame["algorithm"], frame["seed"], frame["params_key"],
                     strict=True))  # fmt: skip
     rows = frame[[k in wanted for k in keys]]
+    report_names = list(names)
+    if base is not None:  # the baseline's runs beside this campaign's
+        import pandas as pd
+
+        rows = pd.concat([base[0], rows], ignore_index=True)
+        report_names = [*base[1], *names]
     if not args.no_report:
-        _report(args, rows, instances, names, label, quiet, ident)
+        _report(args, rows, instances, report_names, label, quiet, ident)
     return failed_runs(rows, verbose)
 
 
@@ -668,11 +681,60 @@ def _manifest_checked(args: argparse.Namespace, label: str, instances: Sequence[
         refs = sources.find_references(instances, dirs)
         sources.require_references(instances, refs, dirs)
     keys = {t.algorithm: t.key[3] for t in tasks}  # one setting per algorithm
-    ident = sources.manifest(label, instances, keys, args.runs, validate.seed(args.seed))
+    ident = sources.manifest(label, instances, keys, args.runs, validate.seed(args.seed),
+                             getattr(args, "baseline", None))  # fmt: skip
     same = False
     if not args.no_report:
         same = sources.check_campaign_folder(args.out_dir / label, ident, args.force)
     return ident, same
+
+
+def _baseline(args: argparse.Namespace, names: Sequence[str]) -> tuple[Any, list[str],
+                                                                      dict[str, Any]]:
+    """``--baseline``: the shipped runs (frame), their algorithms and the baseline's manifest;
+    ``args`` now name the baseline's instances, runs and seed, and a folder of its own."""
+    from grassland.app import data, export, sources
+
+    if args.set is not None or args.n is not None or args.instances is not None:
+        raise InputError("--baseline: the instances are the baseline's; give no --set, --n or "
+                         "--instances")  # fmt: skip
+    if args.baseline == "paper":
+        root = data.shipped_root()
+        folder = (root or data.CLONE) / "results" / "paper"
+    else:
+        folder = Path(args.baseline)
+    runs_file = folder / export.COMPACT_NAME
+    ident: dict[str, Any] = dict(sources.read_manifest(folder) or {})
+    if not ident or not runs_file.is_file():
+        raise InputError(f"--baseline {args.baseline}: {folder} holds no shipped runs "
+                         f"({export.COMPACT_NAME} and {sources.MANIFEST}; made by `grassland "
+                         f"export --db STORE --compact {runs_file}` after the campaign)")
+    theirs = list(ident.get("algorithms") or {})
+    both = [n for n in names if n in theirs]
+    if both:
+        raise InputError(f"--baseline {args.baseline}: {', '.join(both)} ran in the baseline "
+                         "already; name only algorithms of your own")  # fmt: skip
+    where = data.resolve(args.instances_dir, data.DEFAULT_INSTANCES, "instances")
+    wanted = list(ident.get("instances") or {})
+    args.instances = [str(where / f"{name}.json") for name in wanted]
+    args.name = args.name or f"{folder.name}+{'+'.join(names)}"[:120]
+    args.runs, args.seed = int(ident["runs"]), int(ident["seed"])
+    records = [r for r in export.read_compact(runs_file)
+               if r.algorithm in theirs and r.instance in wanted]  # fmt: skip
+    return export.frame_of(records), theirs, ident
+
+
+def _same_instances(args: argparse.Namespace, instances: Sequence[Instance],
+                    ident: dict[str, Any]) -> None:  # fmt: skip
+    import hashlib
+
+    from grassland.core.instance import dumps_instance
+
+    for inst in instances:
+        if hashlib.sha256(dumps_instance(inst).encode()).hexdigest() != ident["instances"].get(
+                inst.name):  # fmt: skip
+            raise InputError(f"--baseline {args.baseline}: {inst.name} is not the instance the "
+                             "baseline ran on (its file differs)")  # fmt: skip
 
 
 def failed_runs(rows: Any, verbose: bool = False) -> int:

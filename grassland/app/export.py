@@ -30,6 +30,8 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from grassland.app.records import RunRecord
 from grassland.core.errors import InputError
 from grassland.core.io import atomic_write_text
@@ -325,8 +327,11 @@ def read_ioh_dat(path: Path) -> list[list[tuple[float, ...]]]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db", type=Path, required=True, help="a run store (runs.sqlite)")
-    p.add_argument("--out", type=Path, required=True, help="the folder to write into")
+    p.add_argument("--out", type=Path, default=None, help="the folder to write into")
     p.add_argument("--no-ioh", action="store_true", help="write only the two CSV files")
+    p.add_argument("--compact", type=Path, default=None, metavar="FILE.csv.gz",
+                   help="write the runs as compact records instead (thinned histories, gzip), "
+                   "as a campaign folder's runs.csv.gz for compare --baseline")
 
 
 def export(db: Path, out: Path, ioh: bool = True) -> tuple[list[Path], int]:
@@ -360,8 +365,98 @@ def export(db: Path, out: Path, ioh: bool = True) -> tuple[list[Path], int]:
 
 
 def command(args: argparse.Namespace) -> int:
+    if args.compact is not None:
+        path, size = write_compact(args.db, args.compact)
+        if not getattr(args, "quiet", False):
+            print(f"wrote {path} ({size / 1e6:.2f} MB)", file=sys.stderr)
+        if args.out is None:
+            return 0
+    if args.out is None:
+        raise InputError("export: give --out FOLDER (or --compact FILE)")
     written, left_out = export(args.db, args.out, not args.no_ioh)
     if not getattr(args, "quiet", False):
         note = f"; {left_out} run(s) without an evaluation history not in ioh/" if left_out else ""
         print(f"wrote {len(written)} file(s) under {args.out}{note}", file=sys.stderr)
     return 0
+
+
+# --- compact runs: a campaign's records without their full histories (compare --baseline) ----
+
+#: Evaluation points kept per run in a compact file (log-spaced over the run's evaluations).
+COMPACT_POINTS = 24
+#: The compact runs of a campaign folder (``results/paper/runs.csv.gz``).
+COMPACT_NAME = "runs.csv.gz"
+
+
+def thin_history(history: Any, points: int = COMPACT_POINTS) -> Any:
+    """``history`` with at most ``points`` evaluation points: the first, the last, and for each of
+    ``points - 2`` log-spaced counts the last point at or below it (best-so-far curves read the
+    same at those counts); generations are kept whole (one integer each)."""
+    if not isinstance(history, dict):
+        return history
+    evals = list(history.get("evaluations") or [])
+    if len(evals) <= points:
+        return history
+    secs = history.get("seconds")
+    counts = np.asarray([float(p[0]) for p in evals])
+    lo, hi = max(counts[0], 1.0), max(counts[-1], 1.0)
+    targets = np.geomspace(lo, max(hi, lo), max(points - 2, 1))
+    picked = {0, len(evals) - 1}
+    picked |= {int(i) for i in np.searchsorted(counts, targets, side="right") - 1 if i >= 0}
+    keep = sorted(picked)
+    out = dict(history)
+    out["evaluations"] = [evals[i] for i in keep]
+    if isinstance(secs, list) and len(secs) == len(evals):
+        out["seconds"] = [secs[i] for i in keep]
+    return out
+
+
+def compact_records(runs: Sequence[RunRecord]) -> list[RunRecord]:
+    """The records with thinned histories, the first line of each error and no host name."""
+    from dataclasses import replace
+
+    out = []
+    for r in runs:
+        error = (r.error or "").splitlines()[0] if r.error else r.error
+        out.append(replace(r, history=thin_history(r.history), error=error, host=""))
+    return sorted(out, key=lambda r: (r.instance, r.algorithm, int(r.seed), r.params_key))
+
+
+def write_compact(db: Path, path: Path) -> tuple[Path, int]:
+    """The store ``db`` as gzip-compressed CSV of compact run records (byte-stable: no file
+    name or date in the gzip header). Returns the path and its size in bytes."""
+    import gzip
+
+    from grassland.app.records import to_csv
+    from grassland.app.store import Store
+    from grassland.core.io import atomic_write_bytes
+
+    if not Path(db).is_file():
+        raise InputError(f"--db: {db}: no such file")
+    with Store(db) as store:
+        runs = store.records()
+    data = gzip.compress(to_csv(compact_records(runs)).encode("utf-8"), 9, mtime=0)
+    atomic_write_bytes(path, data)
+    return path, len(data)
+
+
+def read_compact(path: Path) -> list[RunRecord]:
+    import gzip
+
+    from grassland.app.records import from_csv
+
+    try:
+        return from_csv(gzip.decompress(Path(path).read_bytes()).decode("utf-8"))
+    except (OSError, ValueError, EOFError) as exc:
+        raise InputError(f"{path}: not a file of compact runs ({exc})") from None
+
+
+def frame_of(runs: Sequence[RunRecord]) -> Any:
+    """Records as the frame :meth:`grassland.app.store.Store.frame` returns."""
+    import pandas as pd
+
+    from grassland.app.store import HEADER
+
+    df = pd.DataFrame({n: [getattr(r, n) for r in runs] for n in HEADER}, columns=list(HEADER))
+    df["feasible"] = df["feasible"].astype("boolean")
+    return df
