@@ -58,6 +58,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "the planning charges every leg at the worst ground speed, the report costs each leg "
         "at its own (default: calm)",
     )  # fmt: skip
+    plan.add_argument(
+        "--no-fly", type=Path, default=None, metavar="FILE.geojson",
+        help="GeoJSON polygons the UAV must not enter: circles inside are not sown, every leg "
+        "is routed around them, and they are written into each .plan's geofence",
+    )  # fmt: skip
     plan.add_argument("--seed", type=int, default=0, help="seed of the algorithm (default 0)")
     plan.add_argument(
         "--time-limit", type=float, default=None, metavar="T",

@@ -92,6 +92,7 @@ class TripPlan:
     flight_time_s: float
     path: np.ndarray  # the waypoint path in local metres, base first and last
     flown: Flown  # the waypoint path's energy at the actual mass, stop-and-go, in the wind
+    vias: tuple[tuple[np.ndarray, ...], ...]  # per move (to each circle, then home): route points
     tolerable_wind_m_s: float  # the largest wind from any direction the trip stays feasible in
     uav: int = 1
 
@@ -137,11 +138,20 @@ def build_trip_plans(model: FieldModel, trips: Sequence[Trip]) -> list[TripPlan]
             work = s * float(inst.unit_energy[tour[pos]])
             spent += leg + work
             stops.append(Stop(i, s, np.asarray(block), model.kg(load), leg, work, spent))
-        path.append(np.zeros(2))
+        targets = [*path[1:], np.zeros(2)]
+        here = np.zeros(2)
+        vias: list[tuple[np.ndarray, ...]] = []
+        routed: list[np.ndarray] = [here]
+        for t in targets:
+            via = () if model.router is None else tuple(model.router.route(here, t))
+            vias.append(via)
+            routed.extend([*via, t])
+            here = t
+        path = routed
         flown_stops = [
             (st.circles, model.profile.seed_kg(areas[st.area].degradation)) for st in stops
         ]
-        flown = flown_energy(model.profile, flown_stops, model.wind)
+        flown = flown_energy(model.profile, flown_stops, model.wind, model.router)
         out.append(
             TripPlan(
                 number=number,
@@ -154,6 +164,7 @@ def build_trip_plans(model: FieldModel, trips: Sequence[Trip]) -> list[TripPlan]
                 flight_time_s=flown.time_s,
                 path=np.array(path),
                 flown=flown,
+                vias=tuple(vias),
                 tolerable_wind_m_s=tolerable_wind(model, flown_stops),
             )
         )
@@ -173,7 +184,7 @@ def tolerable_wind(model: FieldModel, stops: Sequence[tuple[np.ndarray, float]])
 
     def fits(w: float) -> bool:
         return all(
-            flown_energy(p, stops, wind_vector(w, d)).total_j <= model.battery
+            flown_energy(p, stops, wind_vector(w, d), model.router).total_j <= p.usable_energy_j
             for d in WIND_DIRECTIONS
         )
 
@@ -218,7 +229,9 @@ def sowing_delay_s(seconds: float) -> float:
     return max(0.001, math.ceil(seconds * 1000.0 - 1e-6) / 1000.0)
 
 
-def qgc_plan(plan: TripPlan, model: FieldModel) -> dict[str, Any]:
+def qgc_plan(
+    plan: TripPlan, model: FieldModel, fence: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """The QGroundControl plan of one trip (format in the module docstring)."""
     p = model.profile
     alt = float(p.altitude_m)
@@ -242,27 +255,37 @@ def qgc_plan(plan: TripPlan, model: FieldModel) -> dict[str, Any]:
     def gate(pwm: int) -> None:
         do(MAV_CMD_DO_SET_SERVO, [p.servo_channel, pwm, 0, 0, 0, 0, 0])
 
+    def move(k: int, lonlat: Sequence[float]) -> None:
+        """Fly move ``k`` (through its route points, if any) to ``lonlat``; the gate-close item
+        follows the move's first NAV item, so it fires as the UAV leaves."""
+        via = plan.vias[k] if plan.vias else ()
+        pts = [*model.site.to_lonlat(np.array(via)), lonlat] if via else [lonlat]
+        nav(MAV_CMD_NAV_WAYPOINT, pts[0])
+        gate(p.servo_closed_pwm)
+        for ll in pts[1:]:
+            nav(MAV_CMD_NAV_WAYPOINT, ll)
+
     nav(MAV_CMD_NAV_TAKEOFF, (base_lon, base_lat))
     # param 1 = 1: ground speed; param 3 = -1: throttle unchanged
     do(MAV_CMD_DO_CHANGE_SPEED, [1, p.cruise_speed_m_s, -1, 0, 0, 0, 0])
     gate(p.servo_closed_pwm)
+    k = 0
     for stop in plan.stops:
         lonlat = model.site.to_lonlat(stop.circles)
         area = model.site.areas[stop.area]
         delay = sowing_delay_s(p.seed_kg(area.degradation) * p.seeding_time_s_per_kg)
         for ll in lonlat:
-            nav(MAV_CMD_NAV_WAYPOINT, ll)
-            gate(p.servo_closed_pwm)
+            move(k, ll)
+            k += 1
             items.append(_item(len(items) + 1, MAV_CMD_NAV_DELAY, FRAME_MISSION,
                                [delay, -1, -1, -1, 0, 0, 0]))  # fmt: skip
             gate(p.servo_open_pwm)
             do(MAV_CMD_DO_DIGICAM_CONTROL, [0, 0, 0, 0, 1, 0, 0])
-    nav(MAV_CMD_NAV_WAYPOINT, (base_lon, base_lat))
-    gate(p.servo_closed_pwm)
+    move(k, (base_lon, base_lat))
     nav(MAV_CMD_NAV_LAND, (base_lon, base_lat))
     return {
         "fileType": "Plan",
-        "geoFence": {"circles": [], "polygons": [], "version": 2},
+        "geoFence": dict(fence) if fence else {"circles": [], "polygons": [], "version": 2},
         "groundStation": "QGroundControl",
         "mission": {
             "cruiseSpeed": p.cruise_speed_m_s,

@@ -62,6 +62,8 @@ class FieldModel:
     # how the planning charges the wind: "round-trip" (every leg at the mean speed of a leg flown
     # out into a headwind and back, v - W^2 / v) or "worst" (every leg into a headwind, v - W)
     wind_charge: str = "round-trip"
+    battery_margin_j: float = 0.0  # taken off the usable battery by the planning (re-plans)
+    router: Any = field(default=None, compare=False)  # no-fly zones: ``route(a, b)`` -> points
     uav: UAV = field(init=False)
     seeding: Seeding = field(init=False)
     battery: float = field(init=False)
@@ -110,7 +112,7 @@ class FieldModel:
             eta, photo = p.seeding_energy_j_per_kg, p.photo_energy_j
         set_(self, "seed_cap_kg", cap)
         set_(self, "seeding", Seeding(eta=eta * q0, gamma=p.gamma, photo_energy=photo))
-        set_(self, "battery", p.usable_energy_j)
+        set_(self, "battery", p.usable_energy_j - self.battery_margin_j)
         set_(self, "seed_capacity", None if cap is None else cap / q0)
         keep = tuple(
             i for i, a in enumerate(self.site.areas) if lo <= a.degradation <= hi and a.capacity > 0
@@ -274,13 +276,14 @@ def flown_energy(
     p: UAVProfile,
     stops: Sequence[tuple[np.ndarray, float]],
     wind: np.ndarray | None = None,
+    router: Any = None,
 ) -> Flown:
     """Energy of a trip's waypoint path: ``stops`` are (circles in flying order (n, 2) metres,
-    seed kg per circle), flown from the base at (0, 0) and back. Transit legs cost ``d / g``
-    seconds at hover power (``g`` the ground speed along the leg; cruise is costed at hover
-    power, an upper estimate), plus, with an acceleration, the speed-up and braking at each
-    end (``v / a``: every waypoint is a stop); hops between circles are stop-and-go
-    (:meth:`UAVProfile.hop_time_s`); sowing at the falling mass; photo at the mass after sowing.
+    seed kg per circle), flown from the base at (0, 0) and back. Every move is from rest to rest
+    (the copter stops over each circle) at hover power (cruise costed at hover power, an upper
+    estimate): ``d / g + g / a`` seconds, or ``2 sqrt(d / a)`` when too short to reach the ground
+    speed ``g`` along it; a move routed around no-fly zones (``router.route``) flies through its
+    corner points, ``sum d_i / g_i + v / a``. Sowing at the falling mass; photo at the mass after.
     With the ``constant`` power model the sowing and photo are the profile's constants."""
     w = np.zeros(2) if wind is None else np.asarray(wind, dtype=float)
     load = sum(len(c) * q for c, q in stops)
@@ -288,26 +291,33 @@ def flown_energy(
     here = np.zeros(2)
     hover = p.power_model == "hover"
 
-    def move(to: np.ndarray, mass: float, within: bool) -> tuple[float, float]:
-        d = float(np.hypot(*(to - here)))
-        if d == 0.0:
-            return 0.0, 0.0
-        g = ground_speed(p.cruise_speed_m_s, w, (to - here) / d)
-        if g <= 0.0:
-            return math.inf, math.inf
-        if within or p.accel_m_s2 is None:
-            # a hop: stop-and-go at the ground speed (a constant-speed leg without accel)
-            t = d / g if p.accel_m_s2 is None else (
-                d / g + g / p.accel_m_s2 if d >= g * g / p.accel_m_s2
-                else 2.0 * math.sqrt(d / p.accel_m_s2)
-            )  # fmt: skip
-        else:
-            t = d / g + g / p.accel_m_s2
+    def move(to: np.ndarray, mass: float) -> tuple[float, float]:
+        """From rest at ``here`` to rest at ``to``: straight, or through the points of a route
+        around the no-fly zones (flown through without stopping)."""
+        via = [] if router is None else router.route(here, to)
+        pts = [here, *via, to]
+        t = 0.0
+        for a, b in zip(pts[:-1], pts[1:], strict=True):
+            d = float(np.hypot(*(b - a)))
+            if d == 0.0:
+                continue
+            g = ground_speed(p.cruise_speed_m_s, w, (b - a) / d)
+            if g <= 0.0:
+                return math.inf, math.inf
+            if p.accel_m_s2 is None:
+                t += d / g
+            elif len(pts) == 2:  # stop-and-go, at most at the ground speed
+                acc = p.accel_m_s2
+                t += d / g + g / acc if d >= g * g / acc else 2.0 * math.sqrt(d / acc)
+            else:
+                t += d / g
+        if p.accel_m_s2 is not None and len(pts) > 2:
+            t += p.cruise_speed_m_s / p.accel_m_s2  # speeding up and braking at the two ends
         return p.power_w(mass) * t, t
 
     for circles, q in stops:
         for k, c in enumerate(np.asarray(circles, dtype=float)):
-            e, t = move(c, p.mass_kg + load, within=k > 0)
+            e, t = move(c, p.mass_kg + load)
             if k > 0:
                 hops += e
             else:
@@ -323,7 +333,7 @@ def flown_energy(
                 photo += p.photo_energy_j
             load = max(0.0, load - q)
             time_s += ts + p.photo_time_s
-    e, t = move(np.zeros(2), p.mass_kg + load, within=False)
+    e, t = move(np.zeros(2), p.mass_kg + load)
     transit += e
     time_s += t
     return Flown(transit, hops, sowing, photo, time_s)

@@ -41,6 +41,7 @@ from .trips import (
     trip_lower_bound,
 )
 
+MARGIN_NOTE = "5 m clear"  # grassland.field.nofly.MARGIN_M, not imported: cli startup
 _TRIP_FILE = re.compile(r"^trip-\d+\.(plan|png|kml|kmz|instance\.json|solution\.json)$")
 
 
@@ -210,6 +211,12 @@ def _plan(args: argparse.Namespace, say: Any, start: float) -> tuple[list[TripPl
     profile = load_profile(args.uav)
     base = parse_base(args.base)
     site = read_site(args.areas, base, profile.circle_radius_m)
+    nofly = raw_site = None
+    if getattr(args, "no_fly", None) is not None:
+        from .nofly import apply_no_fly, read_no_fly
+
+        nofly = read_no_fly(args.no_fly, site)
+        raw_site, site = site, apply_no_fly(site, nofly)
     speed, from_deg = args.wind_parsed
     if profile.max_wind_m_s is not None and speed > profile.max_wind_m_s:
         check_limits(FieldModel(site, profile))  # the other limits first, then the wind's line
@@ -217,22 +224,37 @@ def _plan(args: argparse.Namespace, say: Any, start: float) -> tuple[list[TripPl
             f"--wind: {speed:g} m/s is beyond the {profile.name} wind limit of "
             f"{profile.max_wind_m_s:g} m/s (max_wind_m_s): do not fly"
         )
-    model = FieldModel(site, profile, wind_m_s=speed, wind_from_deg=from_deg)
+    model = FieldModel(site, profile, wind_m_s=speed, wind_from_deg=from_deg, router=nofly)
     check_limits(model)
     if say is not None and (args.until_done or budget.deadline() is not None):
         cap = sum(model.capacity(i) for i in model.restorable)
         say(f"site packed: {len(model.restorable)} restorable areas, {cap} unit circles "
             f"({time.perf_counter() - start:.1f} s)")  # fmt: skip
     plans, bound, built = _plan_trips(args, model, say)
-    if speed > 0 and max(pl.flown.total_j for pl in plans) > model.battery:
+    # the planning's legs are straight lines between seeding centres in calm air; if a trip as
+    # flown (wind, routes around no-fly zones) does not fit the usable battery, plan again:
+    # first with every leg into a headwind, then with the excess taken off the battery
+    for _ in range(4):
+        excess = max(pl.flown.total_j for pl in plans) - profile.usable_energy_j
+        if excess <= 0:
+            break
+        from dataclasses import replace as _replace
+
+        if speed > 0 and model.wind_charge != "worst":
+            model = _replace(model, wind_charge="worst")
+            why = "planning again with every leg into a headwind"
+        else:
+            model = _replace(model, battery_margin_j=model.battery_margin_j + 1.05 * excess)
+            why = f"planning again with {model.battery_margin_j / 1e3:.0f} kJ kept back"
         if say is not None:
-            say("a trip does not fit in the wind as flown: planning again into a headwind")
-        model = FieldModel(site, profile, speed, from_deg, wind_charge="worst")
+            say(f"a trip does not fit the battery as flown (+{excess / 1e3:.0f} kJ): {why}")
         plans, bound, built = _plan_trips(args, model, say)
     runtime = time.perf_counter() - start
     owner, makespan = assign_lpt([p.flight_time_s for p in plans], args.uavs, profile.turnaround_s)
     plans = [_with_uav(p, u) for p, u in zip(plans, owner, strict=True)]
-    outcome = _Outcome(model, plans, args, bound, built, makespan, runtime)
+    outcome = _Outcome(
+        model, plans, args, bound, built, makespan, runtime, nofly=nofly, raw_site=raw_site
+    )
     if say is not None and len(plans) > 1:
         say(f"writing the files of {len(plans)} trips")
     return plans, outcome
@@ -294,6 +316,8 @@ class _Outcome:
     makespan: float
     runtime: float
     no_map: frozenset[int] = frozenset()  # trips whose map was skipped at the time limit
+    nofly: Any = None  # the no-fly zones (grassland.field.nofly.NoFly) or None
+    raw_site: Any = None  # the site before the no-fly zones took circles out
 
 
 def _summary(o: _Outcome) -> dict[str, Any]:
@@ -313,7 +337,13 @@ def _summary(o: _Outcome) -> dict[str, Any]:
         "power_model": p.power_model,
         "work_power_W": model.work_power_w,
         "seed_cap_kg": model.seed_cap_kg,
-        "wind": {"speed_m_s": model.wind_m_s, "from_deg": model.wind_from_deg},
+        "wind": {
+            "speed_m_s": model.wind_m_s,
+            "from_deg": model.wind_from_deg,
+            "planned": model.wind_charge,
+        },
+        "battery_kept_back_J": model.battery_margin_j,
+        "no_fly_zones": 0 if o.nofly is None else len(o.nofly.zones_lonlat),
         "mode": "until-done" if args.until_done else "single trip",
         "algorithm": args.algorithm,
         "seed": args.seed,
@@ -342,7 +372,8 @@ def _summary(o: _Outcome) -> dict[str, Any]:
                 "energy_J": pl.evaluation.energy_dict(),
                 "flown_energy_J": pl.flown.as_dict(),
                 "tolerable_wind_m_s": pl.tolerable_wind_m_s,
-                "battery_J": model.battery,
+                "moves_routed_around_no_fly": sum(1 for v in pl.vias if v),
+                "battery_J": p.usable_energy_j,
                 "seed_kg": pl.seed_kg,
                 "takeoff_mass_kg": p.mass_kg + pl.seed_kg,
                 "flight_time_s": pl.flight_time_s,
@@ -393,9 +424,12 @@ def _render(o: _Outcome) -> tuple[dict[str, bytes], _Outcome]:
     files: dict[str, bytes] = {}
     files["route.geojson"] = dumps(route_geojson(model, plans, _restored(plans))).encode()
     files["profile.json"] = dumps(model.profile.to_dict()).encode()
+    from .nofly import geofence
+
+    fence = geofence(o.nofly)
     for pl in plans:
         stem = f"trip-{pl.number:02d}"
-        files[f"{stem}.plan"] = dumps(qgc_plan(pl, model)).encode()
+        files[f"{stem}.plan"] = dumps(qgc_plan(pl, model, fence)).encode()
         kml = trip_kml(pl, model)
         files[f"{stem}.kml"] = kml.encode()
         files[f"{stem}.kmz"] = kmz_bytes(kml)
@@ -510,6 +544,16 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
             f"stop-and-go hops planned at {model.work_power_w / 1e3:.2f} kW (take-off seed "
             f"capped at {model.seed_cap_kg:.1f} kg); flown: every phase at its actual mass"
         )
+    if o.nofly is not None:
+        routed = sum(1 for pl in plans for v in pl.vias if v)
+        lost = sum(
+            a.capacity - b.capacity
+            for a, b in zip(o.raw_site.areas, site.areas, strict=True)
+        ) if o.raw_site is not None else 0  # fmt: skip
+        print(
+            f"no-fly     {len(o.nofly.zones_lonlat)} zones (kept {MARGIN_NOTE}): {routed} moves "
+            f"routed around them, {lost} circles inside them not sown; in each .plan's geofence"
+        )
     if model.wind_m_s > 0:
         print(
             f"wind       {model.wind_m_s:g} m/s from {model.wind_from_deg:g} deg: legs planned "
@@ -552,7 +596,7 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
     worst = max(plans, key=lambda pl: pl.flown.total_j)
     reserve = p.battery_j * p.battery_reserve
     flown = worst.flown.total_j
-    if flown <= model.battery:
+    if flown <= p.usable_energy_j:
         tail = "within the usable battery"
     elif flown <= p.battery_j:
         tail = f"INTO the {u.energy(reserve)} reserve"
@@ -563,6 +607,6 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
         f"waypoints at actual mass{', in the wind' if model.wind_m_s else ''}): {tail}"
     )
     print(line)
-    if flown > model.battery:  # the plan stands, but the operator must know
+    if flown > p.usable_energy_j:  # the plan stands, but the operator must know
         print(f"grassland field: warning: {line[11:]}", file=sys.stderr)
     print(f"runtime    {o.runtime:.2f} s")

@@ -135,7 +135,7 @@ def test_wind_plan_reports_tolerable_wind(
          "-a", "greedy"], capsys)  # fmt: skip
     assert rc == 0, stdout
     summary = json.loads((out / "plan.json").read_text())
-    assert summary["wind"] == {"speed_m_s": 3.0, "from_deg": 270.0}
+    assert summary["wind"] == {"speed_m_s": 3.0, "from_deg": 270.0, "planned": "round-trip"}
     for trip in summary["trips"]:
         assert trip["flown_energy_J"]["total"] <= summary["trips"][0]["battery_J"]
         assert 3.0 <= trip["tolerable_wind_m_s"] <= 6.0
