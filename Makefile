@@ -30,7 +30,7 @@ $(UV): tools/uv-requirements.txt
 
 # --locked: fails (instead of silently re-resolving) when pyproject.toml and uv.lock disagree
 $(STAMP): pyproject.toml uv.lock $(UV)
-	$(UV_ENV) $(UV) sync --quiet --locked --extra dev --python $(PYTHON)
+	$(UV_ENV) $(UV) sync --quiet --locked --compile-bytecode --extra dev --python $(PYTHON)
 	@# numba compiles each kernel once per machine, here, not in a user's first solve or run
 	$(BIN)/python -m grassland.app.compile -q
 	touch $(STAMP)
