@@ -9,7 +9,11 @@ Families (:func:`grassland.field.synthetic.random_site`):
 
 - ``compact``: 5-10 patches 80-900 m from the base, radius 12-45 m;
 - ``wide``: 8-12 patches 100-1500 m away, radius 10-60 m;
-- ``large``: 15-30 patches 100-1200 m away, radius 15-50 m.
+- ``large``: 15-30 patches 100-1200 m away, radius 15-50 m;
+- ``huge``: 50-200 patches 100-1500 m away, radius 8-20 m (issue 27; not run by default).
+
+The search is :mod:`grassland.heuristics.multitrip` (core only); ``--plain`` runs it on the core
+instance of each site (``InstanceSites``, no GIS), the default through the field model.
 """
 
 from __future__ import annotations
@@ -36,7 +40,11 @@ FAMILIES: dict[str, Family] = {
     "compact": (10_000, None, (80.0, 900.0), (12.0, 45.0)),
     "wide": (20_000, (8, 13), (100.0, 1500.0), (10.0, 60.0)),
     "large": (30_000, (15, 31), (100.0, 1200.0), (15.0, 50.0)),
+    # issue 27: large sites, 50-200 small patches (8-20 m) up to 1.5 km out
+    "huge": (40_000, (50, 201), (100.0, 1500.0), (8.0, 20.0)),
 }
+#: Families run by default (``--families`` to choose); ``huge`` takes minutes per site.
+DEFAULT_FAMILIES = ("compact", "wide", "large")
 
 
 def site(family: str, k: int) -> tuple[dict[str, Any], tuple[float, float]]:
@@ -47,12 +55,35 @@ def site(family: str, k: int) -> tuple[dict[str, Any], tuple[float, float]]:
     return random_site(seed, n=n, spread_m=spread, radius_m=radius)
 
 
-def run_one(family: str, k: int, algorithm: str) -> dict[str, Any]:
+def run_one(family: str, k: int, algorithm: str, plain: bool = False) -> dict[str, Any]:
+    from grassland.heuristics.multitrip import InstanceSites
+
     from grassland.app import algorithms
 
     fc, base = site(family, k)
     profile = PROFILES["agras-t40"]
     model = FieldModel(project_site(parse_areas(fc), base, profile.circle_radius_m), profile)
+    if plain:  # the same site as a plain core instance: the heuristic without the GIS layer
+        full = model.instance(
+            list(model.restorable), [model.capacity(i) for i in model.restorable], "plain"
+        )
+        sites = InstanceSites(full)
+        start = time.perf_counter()
+        res_plain = plan_until_done(sites, lambda i, s, t: _solve(algorithms, algorithm, i, s, t),
+                                    algorithm)  # fmt: skip
+        seconds = time.perf_counter() - start
+        assert sum(t.restored for t in res_plain.trips) == sum(
+            sites.capacity(i) for i in sites.restorable
+        )
+        return {
+            "family": family, "site": k, "areas": sites.size,
+            "circles": sum(sites.capacity(i) for i in sites.restorable),
+            "lower_bound": res_plain.bound.trips, "bound_energy": res_plain.bound.by_energy,
+            "bound_seed": res_plain.bound.by_seed,
+            "first_construction": res_plain.construction_trips, "trips": len(res_plain.trips),
+            "gap": len(res_plain.trips) - res_plain.bound.trips, "energy_MJ": None,
+            "runtime_s": round(seconds, 3),
+        }  # fmt: skip
 
     def solver(inst: Instance, seed: int, tl: float | None) -> Any:
         r = algorithms.run(algorithm, inst, seed=seed, time_limit=tl)
@@ -87,6 +118,11 @@ def run_one(family: str, k: int, algorithm: str) -> dict[str, Any]:
     }
 
 
+def _solve(algorithms: Any, algorithm: str, inst: Instance, seed: int, tl: float | None) -> Any:
+    r = algorithms.run(algorithm, inst, seed=seed, time_limit=tl)
+    return r.tour, r.sigma
+
+
 def summary(rows: list[dict[str, Any]]) -> str:
     out = io.StringIO()
     out.write(
@@ -113,17 +149,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out-dir", type=Path, default=Path("results/field"))
     p.add_argument("--sites", type=int, default=40, help="sites per family (large: half)")
     p.add_argument("--algorithm", default="coop-dp")
+    p.add_argument("--families", default=",".join(DEFAULT_FAMILIES),
+                   help=f"comma-separated, of {', '.join(FAMILIES)}")  # fmt: skip
+    p.add_argument("--plain", action="store_true", help="run on plain core instances (no GIS)")
     args = p.parse_args(argv)
+    families = [f for f in args.families.split(",") if f]
+    if not families or any(f not in FAMILIES for f in families):
+        p.error(f"--families: choose from {', '.join(FAMILIES)}, got {args.families!r}")
     if args.sites < 1:
         p.error(f"--sites: expected a positive count, got {args.sites}")
     _cli.out_dir(args.out_dir, p.prog)
     from grassland.core.io import atomic_write_text
 
     rows = []
-    for family in FAMILIES:
+    for family in families:
         count = args.sites // 2 if family == "large" else args.sites
         for k in range(count):
-            rows.append(run_one(family, k, args.algorithm))
+            rows.append(run_one(family, k, args.algorithm, args.plain))
             print(rows[-1], flush=True)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()

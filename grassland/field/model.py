@@ -143,6 +143,18 @@ class FieldModel:
     def capacity(self, i: int) -> int:
         return self.site.areas[i].capacity
 
+    # --- the interface of the multi-trip search (grassland.heuristics.multitrip.Sites) ---------
+    @property
+    def size(self) -> int:
+        return len(self.site.areas)
+
+    def centre(self, i: int) -> tuple[float, float]:
+        return self.site.areas[i].centre
+
+    def label(self, i: int) -> str:
+        a = self.site.areas[i]
+        return f"area {a.id}" + ("" if a.name == f"area {a.id}" else f" ({a.name})")
+
     def full_instance(self) -> Instance:
         """The single-trip problem of the whole site: every area that holds a circle (the core
         lists the ones outside the restorable range as skipped)."""

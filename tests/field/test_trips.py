@@ -134,3 +134,32 @@ def test_every_trip_of_the_paper_profile_passes_the_evaluator() -> None:
         tour = np.array([members.index(i) for i in trip.members])
         assert evaluate(inst, tour, np.array(trip.sigma)).feasible
     assert sum(t.restored for t in res.trips) == sum(m.capacity(i) for i in m.restorable)
+
+
+def test_the_multitrip_search_runs_on_a_plain_instance() -> None:
+    """grassland.heuristics.multitrip needs no GIS: a core instance through InstanceSites."""
+    from grassland.heuristics.multitrip import InstanceSites
+    from grassland.heuristics.multitrip import plan_until_done as plain_plan
+
+    from grassland import evaluate
+    from grassland.core.instance import Instance
+
+    m = _model(1005)
+    full: Instance = m.instance(list(m.restorable), [m.capacity(i) for i in m.restorable], "p")
+    sites = InstanceSites(full)
+    assert sites.size == len(m.restorable)
+
+    def solver(inst: Instance, seed: int, tl: float | None) -> tuple[None, None]:
+        return None, None  # the constructions alone
+
+    res = plain_plan(sites, solver, "none", restarts=2)
+    done = [0] * sites.size
+    for t in res.trips:
+        members = sorted(t.members)
+        inst = sites.instance(members, [sites.capacity(i) for i in members], "t")
+        tour = np.array([members.index(i) for i in t.members], dtype=np.int64)
+        assert evaluate(inst, tour, np.array(t.sigma, dtype=np.int64)).feasible
+        for i, s in zip(t.members, t.sigma, strict=True):
+            done[i] += s
+    assert done == [sites.capacity(i) for i in range(sites.size)]
+    assert len(res.trips) >= res.bound.trips
