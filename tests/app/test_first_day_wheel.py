@@ -35,7 +35,8 @@ def _clean_copy(dest: Path) -> Path:
         if list((ROOT / top).glob("*.py")):  # a code folder: every module
             shutil.copytree(ROOT / top, dest / top, dirs_exist_ok=True,
                             ignore=shutil.ignore_patterns("__pycache__", "*.nb[ic]"))  # fmt: skip
-    for data in ("instances", "results/exact", "schemas"):
+    for data in ("instances", "results/exact", "schemas", "results/paper/campaign.json",
+                 "results/paper/runs.csv.gz"):  # fmt: skip
         for rel in _tracked(data):
             (dest / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy(ROOT / rel, dest / rel)
@@ -43,7 +44,7 @@ def _clean_copy(dest: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def installed(tmp_path_factory) -> tuple[Path, Path]:
+def installed(tmp_path_factory) -> tuple[Path, Path, Path]:
     """A wheel installed into a fresh venv; the dependencies come from this interpreter's
     site-packages (a plain path line: the clone's editable install is not seen)."""
     if sys.platform == "win32":
@@ -68,7 +69,7 @@ def installed(tmp_path_factory) -> tuple[Path, Path]:
                     "--target", purelib, str(wheel)], check=True, capture_output=True)  # fmt: skip
     work = tmp / "elsewhere"
     work.mkdir()
-    return py, work
+    return py, work, src
 
 
 def _run(py: Path, work: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -84,7 +85,7 @@ def _gaps(path: Path, algorithm: str) -> dict[str, str]:
 
 
 def test_the_wheel_carries_the_data(installed) -> None:
-    py, work = installed
+    py, work, _ = installed
     probe = subprocess.run(
         [str(py), "-c", "import grassland, pathlib; from grassland.app import data; "
          "print(pathlib.Path(grassland.__file__).parent); print(data.shipped_root()); "
@@ -102,16 +103,18 @@ def test_the_wheel_carries_the_data(installed) -> None:
 
 # 36 greedy runs in guard processes, from another folder (about 2 min)
 def test_a_first_day_from_another_folder_gives_the_repository_gaps(installed) -> None:
-    py, work = installed
+    py, work, src = installed
     inst = ROOT / "instances" / "small-s500-n8-i1.json"
     r = _run(py, work, "solve", str(inst), "--algorithm", "greedy", "--out", "sol/g.json")
     assert r.returncode == 2  # sol/ does not exist: one line, nothing written
     (work / "sol").mkdir()
     r = _run(py, work, "solve", str(inst), "--algorithm", "greedy", "--out", "sol/g.json")
     assert r.returncode == 0, r.stderr
-    r = _run(py, work, "references")  # the shipped files, checked as in the clone
-    clone = subprocess.run([sys.executable, "-m", "grassland", "references"], cwd=ROOT,
-                           capture_output=True, text=True)  # fmt: skip
+    r = _run(py, work, "references")  # the packaged files, checked as the same files named
+    clone = subprocess.run([sys.executable, "-m", "grassland", "references", "--exact-dir",
+                            str(src / "results" / "exact"), "--instances-dir",
+                            str(src / "instances")], cwd=ROOT, capture_output=True,
+                           text=True)  # fmt: skip
     assert "is not a folder" not in r.stderr
     assert (r.returncode, r.stdout) == (clone.returncode, clone.stdout), r.stderr
     r = _run(py, work, "compare", "--set", "small", "--n", "8", "--algorithms", "greedy",
