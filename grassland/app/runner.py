@@ -291,7 +291,9 @@ def _address_space() -> int:
         return 0
 
 
-def _limit_memory(memory_limit: int | None) -> None:
+def limit_memory(memory_limit: int | None) -> None:
+    """Cap this process's address space at what it holds now plus ``memory_limit`` bytes
+    (``RLIMIT_AS``; ``None``: no cap). Used by every guarded child, the field planner's too."""
     if memory_limit is None:
         return
     _, hard = resource.getrlimit(resource.RLIMIT_AS)
@@ -494,7 +496,7 @@ def _child_loop(task_fd: int, result_fd: int, memory_limit: int | None) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
         die_with_parent()
         algorithms.enter_run_process()  # outside algorithms are imported here, for real
-        _limit_memory(memory_limit)
+        limit_memory(memory_limit)
         while True:
             head = _read_exact(task_fd, _HEADER.size)
             if head is None:

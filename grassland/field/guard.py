@@ -20,7 +20,6 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
-import resource
 import select
 import signal
 import time
@@ -33,23 +32,6 @@ from grassland.app import runner
 from grassland.core import budget
 
 T = TypeVar("T")
-
-
-def _address_space() -> int:
-    try:
-        with open("/proc/self/statm") as fh:
-            return int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
-    except (OSError, ValueError):
-        return 0
-
-
-def _limit_memory(memory_limit: int) -> None:
-    _, hard = resource.getrlimit(resource.RLIMIT_AS)
-    want = _address_space() + memory_limit
-    if hard != resource.RLIM_INFINITY:
-        want = min(want, hard)
-    with contextlib.suppress(ValueError, OSError):
-        resource.setrlimit(resource.RLIMIT_AS, (want, hard))
 
 
 def _memory_message(memory_limit: int, exc: BaseException) -> str:
@@ -121,7 +103,7 @@ def run(
             os.close(read_fd)
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
             runner.die_with_parent()
-            _limit_memory(memory_limit)
+            runner.limit_memory(memory_limit)
             message = _outcome(fn, time_limit, memory_limit, passthrough)
             try:
                 data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
