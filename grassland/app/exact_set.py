@@ -31,7 +31,7 @@ from grassland.app.store import params_key
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import SETS
-from grassland.core.instance import Instance, read_instance
+from grassland.core.instance import Instance, check_name, read_instance
 from grassland.core.io import atomic_write_text, read_text
 from grassland.core.result import Result
 from grassland.core.solution import build_solution
@@ -232,7 +232,7 @@ def rescore_dir(out_dir: Path, instances_dir: Path) -> list[Path]:
     for path in files:
         recs = []
         for rec in _load_any(path):
-            inst = read_instance(instances_dir / f"{rec.instance}.json")
+            inst = read_instance(instances_dir / f"{check_name(rec.instance)}.json")
             recs.append(rescore(rec, inst))
         bad = [r.instance for r in recs if r.tour and not r.feasible]
         if bad:

@@ -257,6 +257,10 @@ def write_references(exact_dir: Path, instances_dir: Path) -> list[Path]:
     from grassland.core.io import atomic_write_text
     from grassland.core.solution import dumps_solution
 
+    # a reference CSV can come from anywhere: its names become file names only if valid, and
+    # all are checked before anything is written
+    rows = [(_row_name(row["instance"], str(row["_source"])), row)
+            for _, row in _reference_rows(exact_dir).iterrows()]  # fmt: skip
     written = []
     for path, df in _reference_files(exact_dir):
         out = path.with_suffix(".solu")
@@ -264,15 +268,25 @@ def write_references(exact_dir: Path, instances_dir: Path) -> list[Path]:
         written.append(out)
     sol_dir = Path(exact_dir) / "solutions"
     sol_dir.mkdir(exist_ok=True)
-    for _, row in _reference_rows(exact_dir).iterrows():
-        inst_path = Path(instances_dir) / f"{row['instance']}.json"
+    for name, row in rows:
+        inst_path = Path(instances_dir) / f"{name}.json"
         if not inst_path.is_file():
             continue
         data = reference_solution(read_instance(inst_path), row, str(row["_source"]))
-        out = sol_dir / f"{row['instance']}.json"
+        out = sol_dir / f"{name}.json"
         atomic_write_text(out, dumps_solution(data))
         written.append(out)
     return written
+
+
+def _row_name(name: object, source: str) -> str:
+    """A reference row's instance name, checked before it becomes part of a path."""
+    from grassland.core.instance import check_name
+
+    try:
+        return check_name(name)
+    except InputError as exc:
+        raise InputError(f"{source}: instance {exc}") from None
 
 
 def check_references(exact_dir: Path, instances_dir: Path) -> list[str]:
