@@ -22,7 +22,7 @@ from grassland.core.evaluator import energy_batch, evaluate
 from grassland.core.generator import generate
 
 PARTS = ("heuristics", "baselines", "exact", "labelling", "time_limits", "scale", "readings",
-         "startup", "frontier")
+         "startup", "frontier", "field")
 
 
 def bench_evaluator(out_dir: Path, quick: bool = False) -> pd.DataFrame:

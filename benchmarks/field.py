@@ -142,6 +142,16 @@ def summary(rows: list[dict[str, Any]]) -> str:
     return out.getvalue()
 
 
+def run(out_dir: Path, quick: bool = False) -> None:
+    """The ``make bench`` part ``field``: the default families (4 sites each with ``--quick``),
+    both through the field model and on the plain instances (the multi-trip search alone), into
+    ``out_dir/field_trips*.csv/.md``."""
+    sites = "4" if quick else "20"
+    main(["--out-dir", str(out_dir), "--sites", sites])
+    plain = out_dir / "plain"
+    main(["--out-dir", str(plain), "--sites", sites, "--plain"])
+
+
 def main(argv: list[str] | None = None) -> int:
     from benchmarks import _cli
 
