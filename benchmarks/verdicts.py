@@ -216,6 +216,7 @@ def cmd_budgets(args: argparse.Namespace) -> None:
     for level in ("low", "high"):
         b = int(mb[level]["max_evaluations"])
         out = work / f"budget-{b}"
+        (out / "exact").mkdir(parents=True, exist_ok=True)
         argv = ["--instances", p["instances"]["folder"], "--name", f"{p['set']}-B{b}",
                 "--runs", str(mb[level]["runs_per_instance"]), "--jobs", str(args.jobs),
                 "--algorithms", ",".join(mb["algorithms"]), "--max-evaluations", str(b),

@@ -393,7 +393,7 @@ class Extras:
             if summary is not None and len(summary):
                 runs = int(float(summary.iloc[0]["runs"]))
                 n = ex.heldout.layouts
-                ex.heldout_runs = f"{n} instances, {runs // max(n, 1)} runs each"
+                ex.heldout_runs = f"{n} instances, {runs // max(n, 1)} run(s) each"
         return ex
 
 
