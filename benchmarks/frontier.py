@@ -5,7 +5,8 @@ Each instance of the ``uniform`` family at N = 30, 40, 50, 100 is solved by ``ex
 ``formulations/ngroute.py``); every plan is re-scored by the core evaluator (``solve_record``).
 Writes ``results/bench/frontier.csv`` and ``.md`` (rows of earlier runs are kept, a re-measured
 instance replaces its row); with ``--references`` each row also replaces the row of the same
-instance in ``results/exact/uniform.csv`` (with ``stats.commit``), after every instance. With
+instance in ``results/exact/uniform.csv`` (with ``stats.commit``), after every instance, unless
+the committed row dominates it (as many units or more and a bound as tight or tighter). With
 ``--generate`` a missing instance file is written first by
 ``generate_family("uniform", side, n, seed)`` (which reproduces the shipped files byte for byte).
 
@@ -43,6 +44,15 @@ def _parse(name: str) -> tuple[int, int, int]:
     """``uniform-s500-n30-i1`` -> ``(500, 30, 1)``."""
     _, side, n, seed = name.split("-")
     return int(side[1:]), int(n[1:]), int(seed[1:])
+
+
+def _dominates(old, new) -> bool:  # type: ignore[no-untyped-def]
+    """The committed row has at least the new plan's units and at most its bound: keep it (a
+    shorter run with a weaker warm start must not replace a better reference)."""
+    if not (old.feasible and old.upper_bound is not None and new.upper_bound is not None):
+        return False
+    return bool(old.restored >= (new.restored if new.feasible else -1)
+                and old.upper_bound <= new.upper_bound)
 
 
 def _order(name: str) -> tuple[int, int, int]:
@@ -112,7 +122,7 @@ def solve(names: list[str], time_limit: float, threads: int, out_dir: Path,
             ref = ROOT / "results" / "exact" / "uniform.csv"
             prev = read_references(ref)
             names_prev = {r.instance for r in prev}
-            recs = [rec if r.instance == name else r for r in prev]
+            recs = [rec if r.instance == name and not _dominates(r, rec) else r for r in prev]
             if name not in names_prev:
                 recs.append(rec)
             recs.sort(key=lambda r: _order(r.instance))

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from grassland.formulations.labelling import MAX_AREAS, SCHEDULES
 
+from grassland.core import budget
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance
 from grassland.core.result import ExactStats, Result
@@ -86,7 +87,12 @@ def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, t
     deadline = math.inf if left is None else start + left
     best: Plan | None = None
     best_units, rejected = -1, 0
-    for cand in (incumbent, _internal_incumbent(inst)):
+    # the exact allocations of the nearest-neighbour tours ignore no clock of their own: at
+    # N = 100 (capacity 35) they took about 285 s of a 300 s run (uniform-s1000-n100-i1), so
+    # they get 5 % of the limit (a stopped allocation falls back to the greedy one)
+    with budget.limits(None if left is None else max(0.05 * left, 0.1)):
+        internal = _internal_incumbent(inst)
+    for cand in (incumbent, internal):
         if cand is None:
             continue
         tour, sigma = np.asarray(cand[0], dtype=np.int64), np.asarray(cand[1], dtype=np.int64)

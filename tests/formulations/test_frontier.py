@@ -65,6 +65,31 @@ def test_bound_never_below_n10_to_n15_optima() -> None:
         assert res.bound is not None and res.bound >= opt, (name, res.bound, opt)
 
 
+def test_visit_prices_never_below_proven_optima() -> None:
+    """The visit-price rounds (a second Lagrangian, any prices valid), with the optimum as the
+    Polyak target so the prices move as far as they can: still never below the optimum."""
+    refs = _references(15, 5)
+    for name, opt in refs[::15]:
+        inst = read_instance(ROOT / "instances" / f"{name}.json")
+        res = ng_upper_bound(inst, **{**QUICK, "dssr_rounds": 0},  # type: ignore[arg-type]
+                             price_rounds=6, target=float(opt))
+        assert res.bound is not None and res.bound >= opt, (name, res.bound, opt)
+        assert any(e["phase"] == "visits" for e in res.evaluations)
+
+
+def test_visit_prices_shift_the_value_exactly() -> None:
+    """Prices equal on every area move every n-visit walk by the same ``n pi``: same bound."""
+    inst = read_instance(ROOT / "instances" / "small-s800-n7-i3.json")
+    prog = Programme(inst, 0, 60, nb=neighbourhoods(inst, 4))
+    lam = 2.0 * float(inst.battery_capacity) / float(inst.cap.sum())
+    w0, _ = prog.value(lam)
+    prices = np.full(inst.n, 1234.5)
+    w1, _ = prog.value(lam, prices=prices)
+    assert w0 is not None and w1 is not None
+    assert math.isclose(w1, w0 - inst.n * 1234.5, rel_tol=1e-9, abs_tol=1e-6)
+    assert bound_at(inst, w1, lam, prices)[1] == bound_at(inst, w0, lam)[1]
+
+
 @pytest.mark.slow
 def test_bound_never_below_any_proven_optimum() -> None:
     """Every shipped proven optimum (N <= 25, all families), the default settings."""
