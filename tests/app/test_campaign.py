@@ -165,10 +165,12 @@ def test_cli_compare_end_to_end(tmp_path, capsys):
     for stem in ("summary", "solution_results", "paths", "gaps"):
         for ext in ("md", "csv", "tex"):
             assert (out / "small" / "tables" / f"{stem}.{ext}").stat().st_size > 0
-    for stem in ("convergence_generations", "convergence_evaluations", "paths",
-                 "performance_profile"):
+    for stem in ("paths", "performance_profile"):
         for ext in ("png", "pdf"):
             assert (out / "small" / "figures" / f"{stem}.{ext}").stat().st_size > 0
+    # greedy records no history: a campaign of it alone draws no (empty) convergence figures
+    for stem in ("convergence_generations", "convergence_evaluations"):
+        assert not list((out / "small" / "figures").glob(f"{stem}.*"))
     text = (out / "README_results.md").read_text()
     assert "## Campaign `small`" in text and "small/figures/paths.png" in text
     assert main(argv) == 0  # again: nothing to run, same store

@@ -421,7 +421,7 @@ WEIRD = ["$x$", "\\end{table}", "a_b", "50%", "#1 & 2", "~^{}", "back\\slash"]
 _COMMANDS = {"begin", "end", "centering", "caption", "label", "resizebox", "textwidth", "toprule",
              "midrule", "bottomrule", "cmidrule", "multicolumn", "textbf", "par", "smallskip",
              "footnotesize", "textbackslash", "textasciitilde", "textasciicircum", "textless",
-             "textgreater", "textbar", "rightarrow", "leq"}  # fmt: skip
+             "textgreater", "textbar", "rightarrow", "leq", "texttt"}  # fmt: skip
 
 
 def _check_escaped(tex: str, ncols: int) -> None:
