@@ -102,6 +102,7 @@ def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, t
         elif units > best_units:
             best, best_units = (tour, sigma), units
     relax = global_upper_bound(inst)
+    budget.publish_bound(relax.bound)  # kept by the guard if the run is stopped later
     stats: dict[str, Any] = {"method": "ngroute", "incumbent_rejected": rejected,
                              "relaxation_bound": relax.bound}
     upper, source = relax.bound, "relaxation"
@@ -214,6 +215,7 @@ def solve(
     # run's limit: a stopped MILP then reports the tighter bound without overrunning its limit.
     t_relax = time.perf_counter()
     relax = global_upper_bound(inst).bound
+    budget.publish_bound(relax)  # kept by the guard if the MILP is stopped before its own bound
     if left is not None:
         left = max(left - (time.perf_counter() - t_relax), 0.01)
     try:

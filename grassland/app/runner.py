@@ -154,9 +154,11 @@ def quick_upper_bound(inst: Instance) -> int | None:
     return int(inst.n + extra)
 
 
-def _with_bound(spec: AlgorithmSpec, inst: Instance, result: Result) -> Result:
-    """A stopped exact run (killed or over its memory) proved nothing it could send: it gets
-    :func:`quick_upper_bound` and its plan as the lower bound, so its status and gap say what is
+def _with_bound(spec: AlgorithmSpec, inst: Instance, proven: int | None,
+                result: Result) -> Result:
+    """A stopped exact run (killed or over its memory) gets the least of the bounds it proved
+    and published (``proven``, :func:`grassland.core.budget.publish_bound`) and
+    :func:`quick_upper_bound`, and its plan as the lower bound, so its status and gap say what is
     known (``stats["upper_bound_method"]`` names the bound)."""
     if spec.kind != "exact" or result.exact is not None:
         return result
@@ -164,14 +166,17 @@ def _with_bound(spec: AlgorithmSpec, inst: Instance, result: Result) -> Result:
 
     status = str(result.stats.get("status", "time_limit"))
     lower = None if result.sigma is None else int(sum(int(x) for x in result.sigma))
-    upper = quick_upper_bound(inst)
+    quick = quick_upper_bound(inst)
+    upper = min((b for b in (proven, quick) if b is not None), default=None)
     if upper is not None and lower is not None and upper < lower:  # cannot happen; never lie
         upper = None
     try:
         result.exact = ExactStats(status=status, upper_bound=upper, lower_bound=lower)
     except ValueError:
         return result
-    if upper is not None:
+    if upper is not None and upper == proven:
+        result.stats["upper_bound_method"] = "the least bound the stopped run had proved"
+    elif upper is not None:
         result.stats["upper_bound_method"] = (
             "quick bound of the stopped run: cheapest units in the battery left after the "
             "flight to the farthest area and back"
@@ -434,7 +439,8 @@ def _serve_one(
         if end is not None:  # the import is spent from the budget: the run gets what is left
             spec.load()
             time_limit = max(end - time.perf_counter(), MIN_RUN)
-        with budget.publishing(sink):  # the parent keeps the plans: a memory stop is its call
+        bounds = None if result_fd is None else _bound_publisher(result_fd)
+        with budget.publishing(sink), budget.publishing_bounds(bounds):  # the parent keeps them
             return "ok", _in_process(
                 spec.name, inst, seed, time_limit, params, memory_limit, keep_plan=False
             )
@@ -467,6 +473,17 @@ def _serve_probe(spec: AlgorithmSpec) -> tuple[str, Any]:
         return "input_error", algorithms.PluginError(
             f"algorithm {spec.name!r}: cannot load {spec.target} ({what})"
         )
+
+
+def _bound_publisher(result_fd: int) -> Any:
+    """``sink(bound)`` for :func:`grassland.core.budget.publish_bound`: each proven bound goes to
+    the parent as a ``bound`` message."""
+
+    def sink(bound: int) -> None:
+        _write_frame(result_fd, pickle.dumps(("bound", int(bound)),
+                                             protocol=pickle.HIGHEST_PROTOCOL))  # fmt: skip
+
+    return sink
 
 
 def _publisher(result_fd: int) -> Any:
@@ -669,6 +686,7 @@ class Guard:
         except OSError:
             raise self._death() from None
         incumbent = fallback  # the best plan so far: the driver's first plan, then the run's
+        proven: int | None = None  # the least bound the run proved and published
         try:
             while True:
                 ready, _, _ = select.select(
@@ -677,7 +695,7 @@ class Guard:
                 )  # fmt: skip
                 if not ready:  # past the hard stop
                     self.close()
-                    return _with_bound(spec, inst, _stopped_result(
+                    return _with_bound(spec, inst, proven, _stopped_result(
                         time_limit or 0.0, time.perf_counter() - start, incumbent,
                         first=incumbent is not None and incumbent is fallback,
                         since=start - (start if started is None else started),
@@ -688,6 +706,9 @@ class Guard:
                 if body is None:
                     break
                 kind, payload = pickle.loads(body)
+                if kind == "bound":  # a proven bound: the least is kept for a stopped run
+                    proven = payload if proven is None else min(proven, payload)
+                    continue
                 if kind != "incumbent":
                     break
                 if _better(payload, incumbent):
@@ -705,7 +726,7 @@ class Guard:
         if kind == "memory_limit":
             if incumbent is None:
                 raise RunFailed("memory_limit", payload)
-            return _with_bound(spec, inst, _memory_result(
+            return _with_bound(spec, inst, proven, _memory_result(
                 payload, time.perf_counter() - start, incumbent, first=incumbent is fallback
             ))  # fmt: skip
         message, details = payload

@@ -113,6 +113,32 @@ def publish(tour: Any, sigma: Any) -> None:
 
 
 
+#: Where :func:`publish_bound` sends a proven upper bound (set by the guarded run's child).
+_PUBLISH_BOUND: ContextVar[Callable[[int], None] | None] = ContextVar(
+    "grassland_publish_bound", default=None
+)
+
+
+@contextmanager
+def publishing_bounds(sink: Callable[[int], None] | None) -> Iterator[None]:
+    """Within the block, :func:`publish_bound` hands each proven bound to ``sink(bound)``."""
+    token = _PUBLISH_BOUND.set(sink)
+    try:
+        yield
+    finally:
+        _PUBLISH_BOUND.reset(token)
+
+
+def publish_bound(bound: Any) -> None:
+    """Offer a proven upper bound on the units of every plan of the instance (an exact method's
+    bound, as soon as it has one). A guarded run keeps the least bound offered and reports it if
+    the run is killed at its hard stop or stopped by its memory limit, so a bound proven is never
+    lost to the stop. Only bounds that are proofs may be offered. Without a guard: nothing."""
+    sink = _PUBLISH_BOUND.get()
+    if sink is not None and bound is not None:
+        sink(int(bound))
+
+
 def publishing_active() -> bool:
     """Is a guard listening to :func:`publish` (so that building a plan to offer is worth it)?"""
     return _PUBLISH.get() is not None

@@ -103,10 +103,10 @@ def test_quick_upper_bound_is_a_bound_on_every_reference():
 def test_a_stopped_exact_run_reports_a_proven_bound():
     inst = read_instance(N5[0])
     stopped = runner._stopped_result(1.0, 1.8, runner.first_plan(inst), first=True)
-    res = runner._with_bound(algorithms.get("exact"), inst, stopped)
+    res = runner._with_bound(algorithms.get("exact"), inst, None, stopped)
     assert res.exact is not None and res.exact.status == "time_limit"
     assert res.exact.upper_bound == runner.quick_upper_bound(inst) >= res.exact.lower_bound
-    other = runner._with_bound(algorithms.get("greedy"), inst, Result(None, None))
+    other = runner._with_bound(algorithms.get("greedy"), inst, None, Result(None, None))
     assert other.exact is None
 
 
