@@ -58,6 +58,14 @@ LONG_CROSS_CHECKS = (
     # one parameter of a family (the others stay quick): 22 s of CPU, the hardest random tiny
     # instance for the full enumeration; seeds 1000-1028 and test_tiny_instances_* cover the rest
     "tests/formulations/test_labelling.py::test_random_tiny_instances_match_full_enumeration[1029]",
+    # end-to-end campaigns and regenerations, 30-50 s each on the loaded 2-core machine (the
+    # quick loop keeps smaller tests of the same code: test_first_day.py's other cases,
+    # test_claims_tables.py's recomputation from the committed tables, test_frontier.py's bounds)
+    "tests/app/test_claims_tables.py::test_the_page_matches_the_code_that_wrote_it",
+    "tests/app/test_first_day.py::test_a_campaign_never_replaces_another_one",
+    "tests/app/test_first_day_baseline.py::test_compare_against_a_baseline_runs_only_the_new_algorithm",
+    "tests/formulations/test_frontier.py::test_exact_ngroute_method_plan_rescored_and_bound_valid",
+    "tests/app/test_plugins.py::test_the_example_through_compare_and_its_gap_table",
 )
 
 
