@@ -443,8 +443,8 @@ class Claims:
         ex = self.extras
         head = ["#", "claim of the paper", "verdict"]
         rows = []
-        for i, (k, v) in enumerate(self.verdicts.items()):
-            rows.append([str(i + 1), CLAIM_NAMES[k], f"**{v}**"])
+        for k, v in self.verdicts.items():
+            rows.append([str(CLAIM_KEYS.index(k) + 1), CLAIM_NAMES[k], f"**{v}**"])
         if ex is None:
             return _md(rows, head)
         head = ["#", "claim of the paper", f"`{self.name}` ({self.j.layouts} layouts)"]
