@@ -19,7 +19,7 @@ TIME_LIMIT ?= 600
 JOBS       ?= auto
 LATEST     ?= /tmp/grassland-latest-venv
 
-.PHONY: venv lock test test-slow test-latest test-random lint unit exact compare bench gap-check clean
+.PHONY: venv lock test test-slow test-latest test-random lint unit exact compare bench verdicts gap-check clean
 
 venv: $(STAMP)
 
@@ -75,6 +75,12 @@ compare: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks --out-dir results/bench
+
+# the claims page from the committed tables and the readings factorial (the heavy runs behind
+# them stay manual: python -m benchmarks.readings runs, benchmarks.verdicts heldout / budgets)
+verdicts: $(STAMP)
+	$(BIN)/python -m benchmarks.verdicts factorial
+	$(BIN)/python -m benchmarks.verdicts page
 
 gap-check: $(STAMP)
 	$(BIN)/python -m pytest -q tests/slow/test_gap_gate.py
