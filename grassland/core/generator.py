@@ -30,7 +30,8 @@ FAMILY_SETS: dict[str, tuple[tuple[int, tuple[int, ...], tuple[int, ...]], ...]]
     "uniform": (
         (15, tuple(SCENARIOS), (1, 2)),
         (25, tuple(SCENARIOS), (1,)),
-        (30, (500, 800, 1000), (1,)),
+        (30, tuple(SCENARIOS), (1, 2)),
+        (40, (500, 1000), (1,)),
         (50, (500, 1000), (1,)),
         (100, (500, 1000), (1,)),
     ),
