@@ -66,6 +66,23 @@ LONG_CROSS_CHECKS = (
     "tests/app/test_first_day_baseline.py::test_compare_against_a_baseline_runs_only_the_new_algorithm",
     "tests/formulations/test_frontier.py::test_exact_ngroute_method_plan_rescored_and_bound_valid",
     "tests/app/test_plugins.py::test_the_example_through_compare_and_its_gap_table",
+    # whole campaigns, field missions and report regenerations end to end, 13-49 s each at load 7
+    # (--durations): the quick loop keeps their unit-level tests (report tables, field model,
+    # trips, mission items, store, score's checks); CI runs these in make test-slow
+    "tests/app/test_first_day_report.py::test_score_on_paper_instances_prints_no_rows_of_dashes",
+    "tests/app/test_report_bytes.py::test_two_reports_from_one_store_are_byte_identical",
+    "tests/app/test_campaign.py::test_cli_compare_end_to_end",
+    "tests/app/test_campaign_readme.py::test_the_campaign_readme_lists_every_file_written",
+    "tests/field/test_cli.py::test_same_seed_same_mission",
+    "tests/field/test_cli.py::test_single_trip_then_stale_trip_files_go",
+    "tests/field/test_nofly.py::test_plan_with_no_fly_zones",
+    "tests/app/test_score_export.py::test_score_writes_gap_tables_for_outside_files",
+    "tests/field/test_trust_field.py::test_until_done_honours_the_time_limit_with_progress",
+    "tests/app/test_first_day.py::test_require_references_passes_with_shipped_references",
+    "tests/app/test_plot_anytime.py::test_anytime_figures_are_byte_stable",
+    "tests/app/test_first_day.py::test_no_reference_is_said_once_and_labelled_the_best_run",
+    "tests/app/test_first_day_report.py::test_a_greedy_only_campaign_draws_no_empty_convergence_figure",
+    "tests/app/test_campaign.py::test_serial_joblib_and_dask_give_the_same_rows",
 )
 
 
