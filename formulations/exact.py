@@ -79,28 +79,18 @@ def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, t
     the tighter of the ng-route Lagrangian bound (:mod:`grassland.formulations.ngroute`) and the
     every-tour relaxation; ``optimal`` when the plan meets the bound, ``time_limit`` when the
     bound was cut short, ``feasible`` otherwise (both bounds, no proof)."""
-    from grassland.formulations.labelling import _check_plan, _internal_incumbent
+    from grassland.formulations.labelling import _internal_incumbent, best_candidate
     from grassland.formulations.ngroute import ng_upper_bound
     from grassland.formulations.relaxation import global_upper_bound
 
     start = time.perf_counter()
     deadline = math.inf if left is None else start + left
-    best: Plan | None = None
-    best_units, rejected = -1, 0
     # the exact allocations of the nearest-neighbour tours ignore no clock of their own: at
     # N = 100 (capacity 35) they took about 285 s of a 300 s run (uniform-s1000-n100-i1), so
     # they get 5 % of the limit (a stopped allocation falls back to the greedy one)
     with budget.limits(None if left is None else max(0.05 * left, 0.1)):
         internal = _internal_incumbent(inst)
-    for cand in (incumbent, internal):
-        if cand is None:
-            continue
-        tour, sigma = np.asarray(cand[0], dtype=np.int64), np.asarray(cand[1], dtype=np.int64)
-        units = _check_plan(inst, tour, sigma)
-        if units is None:
-            rejected += 1
-        elif units > best_units:
-            best, best_units = (tour, sigma), units
+    best, best_units, rejected = best_candidate(inst, (incumbent, internal))
     relax = global_upper_bound(inst)
     budget.publish_bound(relax.bound)  # kept by the guard if the run is stopped later
     stats: dict[str, Any] = {"method": "ngroute", "incumbent_rejected": rejected,

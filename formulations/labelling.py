@@ -419,6 +419,25 @@ def _check_plan(inst: Instance, tour: Any, sigma: Any) -> int | None:
     return int(ev.restored) if ev.feasible else None
 
 
+def best_candidate(
+    inst: Instance, candidates: Any
+) -> tuple[tuple[np.ndarray, np.ndarray] | None, int, int]:
+    """The best plan the core evaluator accepts among ``candidates`` ((tour, sigma) or ``None``):
+    ``(plan or None, its units or -1, how many were rejected)``; the first of equals wins."""
+    best: tuple[np.ndarray, np.ndarray] | None = None
+    best_units, rejected = -1, 0
+    for cand in candidates:
+        if cand is None:
+            continue
+        tour, sigma = np.asarray(cand[0], dtype=np.int64), np.asarray(cand[1], dtype=np.int64)
+        units = _check_plan(inst, tour, sigma)
+        if units is None:
+            rejected += 1
+        elif units > best_units:
+            best, best_units = (tour, sigma), units
+    return best, best_units, rejected
+
+
 def solve_labelling(
     inst: Instance,
     incumbent: tuple[Any, Any] | None,
@@ -477,20 +496,7 @@ def solve_labelling(
         raise InputError(f"labelling: time_limit must be > 0, got {time_limit}")
     deadline = math.inf if time_limit is None else start + time_limit
     stats: dict[str, Any] = {"bound": BOUND_NAME, "method": "labelling", "threads": threads}
-    best: tuple[np.ndarray, np.ndarray] | None = None
-    best_units = -1
-    rejected = 0
-    candidates: list[tuple[Any, Any] | None] = [incumbent]
-    candidates.append(_internal_incumbent(inst))
-    for cand in candidates:
-        if cand is None:
-            continue
-        tour, sigma = np.asarray(cand[0], dtype=np.int64), np.asarray(cand[1], dtype=np.int64)
-        units = _check_plan(inst, tour, sigma)
-        if units is None:
-            rejected += 1
-        elif units > best_units:
-            best, best_units = (tour, sigma), units
+    best, best_units, rejected = best_candidate(inst, (incumbent, _internal_incumbent(inst)))
     stats["incumbent_restored"] = best_units if best is not None else None
     stats["incumbent_rejected"] = rejected
     # One meaning for both guards: the run's memory limit (``--memory-limit``, the guarded
