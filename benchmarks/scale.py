@@ -37,6 +37,14 @@ import numpy as np
 import pandas as pd
 
 from grassland.app.records import RunRecord
+from grassland.app.references import (
+    read_reference_file,
+    read_references,
+    reference_files,
+    reference_record,
+    write_reference_file,
+)
+from grassland.app.versions import software_versions
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import FAMILY_SETS, SCENARIOS, generate_set
@@ -115,9 +123,6 @@ def prove(
     (the run record of every ``results/exact/*.csv``, re-scored by the core evaluator)."""
     from grassland.formulations import exact
 
-    from grassland.app.campaign import software_versions
-    from grassland.app.exact_set import reference_record
-
     plan, source, t_inc = incumbent_for(inst, method=incumbent)
     cpu0 = time.process_time()
     res = exact.solve(
@@ -156,8 +161,6 @@ def references(
     ``max_rss_mb`` is the instance's own. Records already in the file for other instances are
     kept; a re-run replaces an instance's record.
     """
-    from grassland.app.exact_set import read_references, write_reference_file
-
     path = exact_dir / f"{set_name}.csv"
     records = read_references(path) if path.exists() else []
     insts = set_instances(set_name, sizes)
@@ -260,12 +263,10 @@ def scale_runs(
 
 def references_frame(exact_dir: Path) -> pd.DataFrame:
     """Best upper bound and best reference plan per instance, from every ``exact_dir/*.csv``."""
-    from grassland.app.exact_set import read_references
-
     rows = [
-        {"instance": r.instance, "restored": r.restored if r.feasible else None,
-         "upper_bound": r.upper_bound, "proven": r.exact_status == "optimal"}
-        for path in sorted(exact_dir.glob("*.csv")) for r in read_references(path)
+        {"instance": ref.instance, "restored": ref.restored, "upper_bound": ref.upper_bound,
+         "proven": ref.status == "optimal"}
+        for path in reference_files(exact_dir) for ref in read_reference_file(path)
     ]  # fmt: skip
     ref = pd.DataFrame(rows, columns=["instance", "restored", "upper_bound", "proven"])
     return ref.groupby("instance").agg(
@@ -600,8 +601,6 @@ REFERENCE_SETS = ("seedcap", "centre", "cluster", "hard", "uniform")
 def references_summary(exact_dir: Path, sets: tuple[str, ...] = REFERENCE_SETS) -> pd.DataFrame:
     """One row per (family set, N): how many references are proven, their times and memory, and
     the gaps and bound sources of the rest (from ``exact_dir/<set>.csv``)."""
-    from grassland.app.exact_set import read_references
-
     rows = []
     for name in sets:
         path = exact_dir / f"{name}.csv"

@@ -24,9 +24,7 @@ after the run: a run another process stored first is reported as such, never as 
 from __future__ import annotations
 
 import argparse
-import functools
 import os
-import platform
 import re
 import socket
 import sys
@@ -45,6 +43,7 @@ from grassland.app import algorithms, runner, validate
 from grassland.app.algorithms import AlgorithmSpec
 from grassland.app.records import RunRecord
 from grassland.app.store import Store, params_key
+from grassland.app.versions import software_versions
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance, dumps_instance, parse_instance, read_instance
 from grassland.core.io import same_file
@@ -55,7 +54,6 @@ DEFAULT_CAMPAIGN_SEED = 2024
 #: Instance size used for ``--set small`` when ``--n`` is not given: the default ``make compare``
 #: (30 instances, every heuristic, 3 runs) finishes well within 15 minutes on 2 cores.
 DEFAULT_SMALL_N = 8
-_VERSION_PACKAGES = ("grassland", "numpy", "numba", "pandas", "ortools", "highspy", "pyomo")
 
 
 @dataclass(frozen=True)
@@ -136,20 +134,6 @@ def plan_tasks(
                          source=sources[spec.name])
                 )  # fmt: skip
     return tasks
-
-
-@functools.cache
-def software_versions() -> dict[str, str]:
-    """Versions of Python, the platform and the packages a result depends on."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version(), "platform": platform.platform()}
-    for pkg in _VERSION_PACKAGES:
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "absent"
-    return out
 
 
 _WORKER_READY: set[int] = set()

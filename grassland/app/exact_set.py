@@ -17,24 +17,28 @@ a plan whose evaluator total differs from the file is an error, and nothing is w
 from __future__ import annotations
 
 import argparse
-import statistics
-from collections.abc import Iterable, Sequence
+import csv
+import io
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    import pandas as pd
+from typing import Any
 
 from grassland.app import algorithms
-from grassland.app.records import RunRecord, from_csv, to_csv
+from grassland.app.records import RunRecord
+from grassland.app.references import (  # noqa: F401 - re-exported: the names' old home
+    markdown,
+    read_references,
+    reference_frame,
+    reference_record,
+    solu_text,
+    write_reference_file,
+)
 from grassland.app.store import params_key
+from grassland.app.versions import software_versions
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import SETS
 from grassland.core.instance import Instance, check_name, read_instance
-from grassland.core.io import atomic_write_text, read_text
-from grassland.core.result import Result
-from grassland.core.solution import build_solution
+from grassland.core.io import read_text
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,86 +73,13 @@ def instance_files(instances_dir: Path, set_name: str, n: int) -> list[Path]:
     return files
 
 
-def reference_record(
-    inst: Instance, result: Result, params: dict[str, Any], **extra: Any
-) -> RunRecord:
-    """The reference row of an exact ``result`` on ``inst``, re-scored by the core evaluator."""
-    data, _ = build_solution(inst, "exact", 0, result)
-    return RunRecord.from_solution(data, params_key=params_key(params), params=params, **extra)
-
-
 def solve_record(path: Path, time_limit: float, threads: int, method: str) -> RunRecord:
     """Solve one instance file with ``exact``; its reference record."""
-    from grassland.app.campaign import software_versions
-
     inst = read_instance(path)
     params = {"threads": threads, "method": method}
     result = algorithms.run("exact", inst, time_limit=time_limit, params=params)
     return reference_record(inst, result, {**params, "time_limit": time_limit},
                             versions=software_versions())  # fmt: skip
-
-
-def reference_frame(records: Iterable[RunRecord]) -> pd.DataFrame:
-    """Reference records as the frame the ``.solu`` writer and the checker of
-    :mod:`grassland.app.solu` read: ``instance``, ``status`` (the exact status), ``restored``
-    (``None`` without a feasible plan), ``upper_bound``, ``gap``, ``seconds``, ``tour``,
-    ``sigma``, in the records' order."""
-    import pandas as pd  # deferred: the CLI starts without pandas
-    rows = [{"instance": r.instance, "status": r.exact_status,
-             "restored": r.restored if r.feasible else None, "upper_bound": r.upper_bound,
-             "gap": r.gap, "seconds": r.runtime_s, "tour": list(r.tour or []),
-             "sigma": list(r.sigma or [])} for r in records]  # fmt: skip
-    cols = ["instance", "status", "restored", "upper_bound", "gap", "seconds", "tour", "sigma"]
-    return pd.DataFrame(rows, columns=cols)
-
-
-def solu_text(records: Iterable[RunRecord]) -> str:
-    """The ``.solu`` lines of reference records (:func:`grassland.app.solu.solu_lines`)."""
-    from grassland.app.solu import solu_lines
-
-    return solu_lines(reference_frame(records))
-
-
-def markdown(records: Sequence[RunRecord], title: str) -> str:
-    """The markdown view of a reference file, with a one-line summary above it."""
-    from tabulate import tabulate
-
-    secs = [float(r.runtime_s or 0.0) for r in records]
-    optimal = sum(r.exact_status == "optimal" for r in records)
-    head = (
-        f"# {title}\n\n{optimal} of {len(records)} optimal; solve time median "
-        f"{statistics.median(secs):.2f} s, max {max(secs):.2f} s (wall clock, shared machine). "
-        "The CSV has every column of the run record (docs/campaigns.md, \"The run record\").\n\n"
-    )
-    cols = ["instance", "exact_status", "restored", "upper_bound", "gap", "runtime_s", "tour",
-            "sigma"]  # fmt: skip
-    rows = [[getattr(r, c) for c in cols] for r in records]
-    return head + tabulate(rows, headers=cols, tablefmt="pipe") + "\n"
-
-
-def write_reference_file(
-    records: Sequence[RunRecord], out_dir: Path, stem: str, title: str
-) -> list[Path]:
-    """``<stem>.csv``, its ``.md`` view and its ``.solu`` lines under ``out_dir``, each written
-    atomically; returns the paths."""
-    paths = [out_dir / f"{stem}.{ext}" for ext in ("csv", "md", "solu")]
-    for path, text in zip(paths, (to_csv(records), markdown(records, title),
-                                  solu_text(records)), strict=True):  # fmt: skip
-        atomic_write_text(path, text)
-    return paths
-
-
-def read_references(path: Path) -> list[RunRecord]:
-    """The records of a reference file; :class:`InputError` for a file in another format."""
-    text = read_text(path)
-    head = text.splitlines()[0] if text else ""
-    if head.split(",") != list(RunRecord.header()):
-        raise InputError(f"{path}: not a reference file (its header is not the run record's; "
-                         "see docs/campaigns.md)")  # fmt: skip
-    try:
-        return from_csv(text)
-    except ValueError as exc:
-        raise InputError(f"{path}: {exc}") from None
 
 
 # --- --rescore ---------------------------------------------------------------------------------
@@ -190,9 +121,6 @@ def _legacy_record(row: dict[str, str], layout: list[str]) -> RunRecord:
 
 
 def _load_any(path: Path) -> list[RunRecord]:
-    import csv
-    import io
-
     text = read_text(path)
     head = text.splitlines()[0].split(",") if text else []
     if head == list(RunRecord.header()):

@@ -14,6 +14,9 @@ algorithms), Table "Local-Search-Solution-results" (with and without MRELS), Tab
 from __future__ import annotations
 
 SIDES = (500, 600, 700, 800, 900, 1000)
+#: The paper's exception for CHAILS (section 5.2: "except for the 500 x 500 and 900 x 900"):
+#: the scenarios left out of the joint CHAPBILM-CHAILS test and claim.
+CHAILS_EXCEPT = (500, 900)
 #: Number of areas of the paper's instances.
 PAPER_N = 15
 

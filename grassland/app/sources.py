@@ -4,39 +4,34 @@
   de-duplicated list of instance files; a pattern that matches nothing is an error.
 - :func:`campaign_name`: a campaign named after its instances (their common name prefix, else
   their folder), so ``compare --instances mine/*.json`` writes under ``results/mine``.
-- :func:`find_references`: the exact references of any instance that has one, from every
-  reference folder (``*.csv`` files of run records as written by ``make exact``, and ``*.solu``
-  lines), each
-  checked against the instance it is applied to.
-
-A reference is matched by instance name, so it is checked before it is trusted: when the
-instance file the reference was proved on is at hand (``instances/NAME.json`` beside the
-``results/`` folder that holds the reference, as in a clone), the instance must be the same
-(meta data aside); in any case the reference's plan must be a feasible plan of the instance with
-the stated restored total. A reference that fails (another instance under the same name) is
-dropped with a warning.
+- :func:`no_reference_line`, :func:`require_references`: what a campaign says, or refuses, when
+  an instance has no reference (finding the references is :mod:`grassland.app.references`').
+- the campaign's folder and its manifest (:func:`manifest`, :func:`check_campaign_folder`).
 """
 
 from __future__ import annotations
 
 import glob
+import hashlib
+import json
 import re
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from grassland.app import data
+from grassland.app.references import (  # noqa: F401 - re-exported: the names' old home
+    SHIPPED_EXACT,
+    find_references,
+    reference_dirs,
+    unreferenced,
+)
 from grassland.core.errors import InputError
-from grassland.core.evaluator import evaluate
-from grassland.core.instance import NAME_PATTERN, Instance, check_regular_file
+from grassland.core.instance import Instance, check_regular_file, dumps_instance
+from grassland.core.io import atomic_write_text
 
 if TYPE_CHECKING:
     import pandas as pd
-
-#: The shipped references: the wheel's package data, else the clone's ``results/exact``
-#: (:mod:`grassland.app.data`).
-SHIPPED_EXACT = data.exact_dir() or data.CLONE / "results" / "exact"
 
 _GLOB = re.compile(r"[*?\[]")
 
@@ -99,104 +94,7 @@ def _safe_component(name: str) -> bool:
     return name not in ("", ".", "..") and "/" not in name and "\0" not in name
 
 
-def reference_dirs(out_dir: Path, exact_dir: Path | None,
-                   near: Sequence[Path] = ()) -> list[Path]:  # fmt: skip
-    """``exact_dir`` when given; else ``OUT_DIR/exact``, the ``results/exact`` of the clone that
-    holds each instance file of ``near`` (``REPO/instances/NAME.json`` -> ``REPO/results/exact``:
-    found from a plain wheel install too) and the shipped ``results/exact``."""
-    if exact_dir is not None:
-        return [exact_dir]
-    dirs = [out_dir / "exact"]
-    beside = [Path(f).resolve().parent.parent / "results" / "exact" for f in near]
-    for d in [*beside, SHIPPED_EXACT]:
-        if d.is_dir() and all(d.resolve() != o.resolve() for o in dirs):
-            dirs.append(d)
-    return dirs
-
-
-def _proved_on(ref_dir: Path, name: str) -> Instance | None:
-    """The instance file a reference of ``ref_dir`` was proved on, when it is at hand."""
-    from grassland.core.instance import read_instance
-
-    if NAME_PATTERN.fullmatch(name) is None:  # a name from a reference file: never a path
-        return None
-    try:
-        path = Path(ref_dir).resolve().parents[1] / "instances" / f"{name}.json"
-    except IndexError:
-        return None
-    if not path.is_file():
-        return None
-    try:
-        return read_instance(path)
-    except InputError:
-        return None
-
-
-def _same(a: Instance, b: Instance) -> bool:
-    from grassland.core.instance import instance_to_dict
-
-    da, db = instance_to_dict(a), instance_to_dict(b)
-    da.pop("meta"), db.pop("meta")
-    return da == db
-
-
-def _fits(inst: Instance, row: pd.Series, ref_dir: Path) -> bool:
-    """The reference was proved on this instance (when that can be told) and its plan is a
-    feasible plan of ``inst`` restoring what the reference says."""
-    proved_on = _proved_on(ref_dir, inst.name)
-    if proved_on is not None and not _same(proved_on, inst):
-        return False
-    tour, sigma = list(row["tour"]), list(row["sigma"])
-    if row["status"] == "infeasible" or not tour:
-        return True  # nothing to check against
-    if sorted(tour) != sorted(inst.ids.tolist()) or len(sigma) != len(tour):
-        return False
-    ev = evaluate(inst, inst.tour_from_ids(tour), [int(s) for s in sigma])
-    return bool(ev.feasible) and int(ev.restored) == int(row["restored"])
-
-
-def find_references(instances: Sequence[Instance], dirs: Sequence[Path]) -> pd.DataFrame:
-    """Exact references of ``instances`` from ``dirs`` (``*.csv`` first, then ``*.solu``), in the
-    frame :func:`grassland.app.report.load.load_references` returns. The first folder that has a
-    reference for an instance wins; a reference whose plan does not fit is dropped."""
-    import pandas as pd
-
-    from grassland.app import solu
-    from grassland.app.report.load import load_references
-
-    names = [i.name for i in instances]
-    frames = []
-    for d in dirs:
-        refs = load_references(d, names)
-        extra = solu.references_from_solu(d, [n for n in names if n not in refs.index])
-        frames += [f.assign(_dir=str(d)) for f in (refs, extra)]
-    frames = [f for f in frames if len(f)]
-    if not frames:
-        cols = ["status", "restored", "upper_bound", "tour", "sigma"]
-        return pd.DataFrame(columns=cols, index=pd.Index([], name="instance"))
-    refs = pd.concat(frames)
-    refs = refs[~refs.index.duplicated(keep="first")]
-    by_name = {i.name: i for i in instances}
-    keep = []
-    for name, row in refs.iterrows():
-        if _fits(by_name[str(name)], row, Path(row["_dir"])):
-            keep.append(name)
-        else:
-            print(
-                f"grassland: warning: the reference for {name} does not fit this instance "
-                "file (another instance of the same name?); ignored",
-                file=sys.stderr,
-            )
-    return refs.loc[keep].drop(columns="_dir")
-
-
 # --- instances without a reference --------------------------------------------------------------
-
-
-def unreferenced(instances: Sequence[Instance], refs: pd.DataFrame) -> list[str]:
-    """The names of ``instances`` that have no reference in ``refs``: their gaps are to the best
-    run of the campaign (status ``best known`` in the tables), not to an optimum or bound."""
-    return [i.name for i in instances if i.name not in refs.index]
 
 
 def no_reference_line(label: str, instances: Sequence[Instance], refs: pd.DataFrame) -> str | None:
@@ -237,10 +135,6 @@ def manifest(label: str, instances: Sequence[Instance], algorithms: dict[str, st
     """The campaign's identity: its instances (each by the sha256 of its canonical JSON), its
     algorithms (each by its run key's parameter digest, which covers the parameters, the time
     limit and an outside algorithm's source), the runs and the campaign seed."""
-    import hashlib
-
-    from grassland.core.instance import dumps_instance
-
     out: dict[str, object] = {
         "format": MANIFEST_FORMAT,
         "name": label,
@@ -271,8 +165,6 @@ def _same_manifest(old: dict[str, object], new: dict[str, object]) -> bool:
 
 
 def read_manifest(folder: Path) -> dict[str, object] | None:
-    import json
-
     path = Path(folder) / MANIFEST
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -321,10 +213,6 @@ def check_campaign_folder(folder: Path, new: dict[str, object], force: bool) -> 
 
 
 def write_manifest(folder: Path, new: dict[str, object]) -> Path:
-    import json
-
-    from grassland.core.io import atomic_write_text
-
     path = Path(folder) / MANIFEST
     atomic_write_text(path, json.dumps(new, indent=1, sort_keys=True) + "\n")
     return path

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from grassland.app import sources
+from grassland.app import references, sources
 from grassland.app.cli import main
 from grassland.core.errors import InputError
 from grassland.core.generator import generate
@@ -66,7 +66,7 @@ def test_compare_instances_flag(tmp_path, capsys, monkeypatch):
 
 def test_a_clone_beside_the_instances_gives_its_references(tmp_path, monkeypatch):
     """A wheel install has no shipped results/exact; a clone's instances bring their own."""
-    monkeypatch.setattr(sources, "SHIPPED_EXACT", tmp_path / "not-installed")
+    monkeypatch.setattr(references, "SHIPPED_EXACT", tmp_path / "not-installed")
     clone = tmp_path / "clone"
     (clone / "instances").mkdir(parents=True)
     (clone / "results" / "exact").mkdir(parents=True)

@@ -13,41 +13,31 @@ stands in, with status ``best known``.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
+from grassland.app import algorithms
+from grassland.app.paper_numbers import CHAILS_EXCEPT
+from grassland.app.references import load_references
+from grassland.app.report import plans as _plans  # the module: Campaign.plans is a property
+from grassland.app.report import stats
+from grassland.app.report.names import LOCAL_SEARCH_PAIRS, ordered, rank
+from grassland.app.report.plans import ScenarioPlans, instance_meta
 from grassland.core.instance import Instance
 
-if TYPE_CHECKING:
-    from grassland.app.report.plans import ScenarioPlans
-    from grassland.app.report.stats import Friedman
-
-
-def instance_meta(instances: Sequence[Instance]) -> pd.DataFrame:
-    """``side`` and ``n`` of each instance (from its ``meta``, else from its name)."""
-    rows = []
-    for inst in instances:
-        side = inst.meta.get("side")
-        if side is None:
-            m = re.search(r"-s(\d+)-", inst.name)
-            side = int(m.group(1)) if m else 0
-        rows.append({"instance": inst.name, "side": int(side), "n": inst.n})
-    return pd.DataFrame(rows, columns=["instance", "side", "n"])
+__all__ = ["Campaign", "gaps", "instance_meta", "load_campaign", "load_references",
+           "reference_of", "scored", "sort_runs"]  # fmt: skip
 
 
 def sort_runs(rows: pd.DataFrame) -> pd.DataFrame:
     """The runs in one order that depends only on their keys (instance, the algorithms' order,
     seed, parameters), not on the order the store received them (with ``--jobs 2`` that is the
     order the runs finished): sums and ties (the shortest tour, the best plan) come out the same."""
-    from grassland.app.report.names import rank
-
     if not len(rows):
         return rows
     keys = pd.DataFrame({
@@ -67,32 +57,6 @@ def scored(rows: pd.DataFrame, instances: Sequence[Instance]) -> pd.DataFrame:
     ok["score"] = np.where(ok["feasible"].fillna(False).astype(bool), ok["restored"], 0)
     ok["score"] = ok["score"].astype(float)
     return ok.merge(instance_meta(instances), on="instance", how="inner")
-
-
-def load_references(exact_dir: Path, names: Sequence[str] | None = None) -> pd.DataFrame:
-    """Exact references from ``exact_dir/*.csv``, indexed by instance (empty if none).
-
-    Columns: ``status`` (the exact status), ``restored``, ``upper_bound``, ``tour`` (ids),
-    ``sigma``. When two files give the same instance, an ``optimal`` row wins, then the tighter
-    upper bound. A file that is not a reference file is an :class:`InputError`.
-    """
-    from grassland.app.exact_set import read_references
-
-    cols = ["status", "restored", "upper_bound", "tour", "sigma"]
-    rows = []
-    for path in sorted(Path(exact_dir).glob("*.csv")) if Path(exact_dir).is_dir() else []:
-        for r in read_references(path):
-            rows.append({"instance": r.instance, "status": r.exact_status,
-                         "restored": r.restored if r.feasible else None,
-                         "upper_bound": r.upper_bound, "tour": list(r.tour or []),
-                         "sigma": list(r.sigma or [])})  # fmt: skip
-    if not rows:
-        return pd.DataFrame(columns=cols, index=pd.Index([], name="instance"))
-    df = pd.DataFrame(rows)
-    if names is not None:
-        df = df[df["instance"].isin(list(names))]
-    df = df.assign(_opt=df["status"] != "optimal").sort_values(["instance", "_opt", "upper_bound"])
-    return df.drop_duplicates("instance").drop(columns="_opt").set_index("instance")
 
 
 def reference_of(sc: pd.DataFrame, refs: pd.DataFrame) -> pd.DataFrame:
@@ -149,9 +113,7 @@ class Campaign:
 
     @cached_property
     def plans(self) -> dict[str, ScenarioPlans]:
-        from grassland.app.report.plans import scenario_plans
-
-        return scenario_plans(self.scored, self.instances, self.refs)
+        return _plans.scenario_plans(self.scored, self.instances, self.refs)
 
     @property
     def by_name(self) -> dict[str, Instance]:
@@ -162,8 +124,6 @@ class Campaign:
     def pairs(self) -> list[tuple[str, str]]:
         """The paired comparisons: CHAPBILM against every other algorithm, and each
         noncooperative baseline with MRELS against the same without it."""
-        from grassland.app.report.names import LOCAL_SEARCH_PAIRS, ordered
-
         algs = ordered(self.algorithms)
         out = [("chapbilm", r) for r in algs if r not in ("chapbilm", "exact")]
         out = out if "chapbilm" in algs else []
@@ -173,47 +133,34 @@ class Campaign:
     @cached_property
     def tests(self) -> pd.DataFrame:
         """Wilcoxon signed-rank tests of :attr:`pairs` (see :func:`.stats.wilcoxon_tests`)."""
-        from grassland.app.report.stats import wilcoxon_tests
-
-        return wilcoxon_tests(self.scored, self.pairs, {("chapbilm", "chails"): self.chails_scope})
+        scopes = {("chapbilm", "chails"): self.chails_scope}
+        return stats.wilcoxon_tests(self.scored, self.pairs, scopes)
 
     @property
     def chails_scope(self) -> tuple[str, list[int]]:
         """The scenarios where the paper finds CHAPBILM better than CHAILS (all but 500 and 900)
         and the name of their joint test in the Wilcoxon table."""
-        from grassland.app.report.claims import CHAILS_EXCEPT
-
         sides = [int(s) for s in sorted(self.scored["side"].unique()) if s not in CHAILS_EXCEPT]
         return "without " + " and ".join(f"{s}x{s}" for s in CHAILS_EXCEPT), sides
 
     @cached_property
-    def friedman(self) -> Friedman | None:
-        from grassland.app.report.names import ordered
-        from grassland.app.report.stats import friedman
-
-        return friedman(self.scored, [a for a in ordered(self.algorithms) if a != "exact"])
+    def friedman(self) -> stats.Friedman | None:
+        return stats.friedman(self.scored, [a for a in ordered(self.algorithms) if a != "exact"])
 
     @cached_property
     def cooperative(self) -> list[str]:
         """The campaign's cooperative algorithms (the registry's kind)."""
-        from grassland.app import algorithms
-        from grassland.app.report.names import ordered
-
         reg = algorithms.REGISTRY
         return [a for a in ordered(self.algorithms) if a in reg and reg[a].kind == "cooperative"]
 
     @cached_property
     def budget(self) -> tuple[float, str] | None:
         """The common budget B of the fixed-budget table and the algorithm it comes from."""
-        from grassland.app.report.stats import budget_of
-
-        return budget_of(self.scored, self.cooperative) if len(self.scored) else None
+        return stats.budget_of(self.scored, self.cooperative) if len(self.scored) else None
 
     @cached_property
     def at_budget(self) -> pd.DataFrame:
-        from grassland.app.report.stats import at_budget
-
-        return at_budget(self.scored, self.budget[0]) if self.budget else self.scored.iloc[:0]
+        return stats.at_budget(self.scored, self.budget[0]) if self.budget else self.scored.iloc[:0]
 
 
 def load_campaign(

@@ -11,16 +11,28 @@ plan found in the campaign.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from grassland.app.report.load import instance_meta
 from grassland.core.allocation import exact_allocation
 from grassland.core.instance import Instance
 from grassland.core.tours import tour_length
+
+
+def instance_meta(instances: Sequence[Instance]) -> pd.DataFrame:
+    """``side`` and ``n`` of each instance (from its ``meta``, else from its name)."""
+    rows = []
+    for inst in instances:
+        side = inst.meta.get("side")
+        if side is None:
+            m = re.search(r"-s(\d+)-", inst.name)
+            side = int(m.group(1)) if m else 0
+        rows.append({"instance": inst.name, "side": int(side), "n": inst.n})
+    return pd.DataFrame(rows, columns=["instance", "side", "n"])
 
 
 @dataclass(frozen=True)
