@@ -28,6 +28,11 @@ NONCOOPERATIVE = ("ha-pbilm", "ha-pbil", "ha-ils", "ortools-pbilm", "ortools-pbi
                   "ortools-ils")  # fmt: skip
 MRELS_PAIRS = (("chapbilm", "chapbil"), ("ha-pbilm", "ha-pbil"), ("ortools-pbilm", "ortools-pbil"))
 EXCEPT = (500, 900)
+#: The algorithms each claim is about: without all of them it is "not tested".
+NEEDED = {"noncooperative": ("chapbilm", *NONCOOPERATIVE),
+          "mrels": tuple(a for pair in MRELS_PAIRS for a in pair),
+          "chails": ("chapbilm", "chails"), "paths": ("ortools-dp",),
+          "improvement": ("chapbilm", "chapbil", "chails", *NONCOOPERATIVE)}  # fmt: skip
 LABELS = {"CHAPBILM": "chapbilm", "CHAPBIL": "chapbil", "CHAILS": "chails",
           "HA-PBILM": "ha-pbilm", "HA-PBIL": "ha-pbil", "HA-ILS": "ha-ils",
           "OR-Tools-PBILM": "ortools-pbilm", "OR-Tools-PBIL": "ortools-pbil",
@@ -168,6 +173,10 @@ def recompute(m: Means, best: Means | None = None, lower: dict[str, float] | Non
         out["improvement"] = ("holds" if per_rival and all(v == "holds" for v in per_rival)
                               else "fails" if per_rival and all(v == "fails" for v in per_rival)
                               else "mixed")  # fmt: skip
+    for k, names in NEEDED.items():
+        ran = {a for _, a in best} if k == "paths" and best is not None else algs
+        if (k != "paths" or best is not None) and not set(names) <= ran:
+            out[k] = "not tested"
     return out
 
 
@@ -179,7 +188,8 @@ def shown(claims_md: str) -> list[list[str]]:
     rows = []
     for line in claims_md.splitlines():
         if re.match(r"^\| \d +\|", line):
-            cells = [c.strip().strip("*") for c in line.strip().strip("|").split("|")]
+            cells = [re.sub(r"\*\*(.+?)\*\*", r"\1", c.strip())
+                     for c in line.strip().strip("|").split("|")]  # fmt: skip
             rows.append(cells)
         elif rows:
             break
@@ -263,3 +273,41 @@ def test_the_page_matches_the_code_that_wrote_it() -> None:
             continue
         claims = Claims.from_tables(folder, ROOT / "results")
         assert (folder / "claims.md").read_text() == claims.markdown()
+
+
+def test_a_claim_whose_algorithms_did_not_all_run_is_not_tested() -> None:
+    """A campaign of a few algorithms (the paper campaign's tables cut to five of them): the
+    claims they cover are judged as the recomputation judges them, the others say "not tested"
+    with the algorithms that did not run, and the table and the sections number them alike."""
+    import pandas as pd
+
+    from grassland.app.report.claims import Claims
+
+    few = ["CHAPBILM", "CHAILS", "HA-PBILM", "OR-Tools-DP", "greedy"]
+    gaps = pd.read_csv(ROOT / "results/paper/tables/gaps.csv", dtype=str, keep_default_na=False)
+    gaps = gaps[gaps["Algorithm"].isin(few)]
+    page = Claims(frames={"gaps": gaps}, name="few", n_runs=30, campaign_seed=0)
+    text = page.markdown()
+    rows = shown(text)
+    assert [r[0] for r in rows] == ["1", "2", "3", "4", "5"]
+    sections = re.findall(r"^## (\d)\. (.*)$", text, flags=re.M)
+    assert [n for n, _ in sections] == ["1", "2", "3", "4", "5"]
+    for row, (_, title) in zip(rows, sections, strict=True):  # the same claim under one number
+        assert title.split(" (")[0].split(" percentages")[0] in row[1].replace("Its", "The")
+    kept = {k: v for k, v in means_of_gaps(ROOT / "results/paper/tables/gaps.csv")[0].items()
+            if k[1] in {LABELS[a] for a in few}}  # fmt: skip
+    _, best, lower = means_of_gaps(ROOT / "results/paper/tables/gaps.csv")
+    best = {k: v for k, v in best.items() if k in kept}
+    expected = recompute(kept, best, lower)
+    assert expected["chails"] != "not tested" and expected["paths"] != "not tested"
+    assert [r[2].split(" (")[0] for r in rows] == [expected[k] for k in KEYS]
+    assert rows[0][2] == ("not tested (HA-PBIL, HA-ILS, OR-Tools-PBILM, OR-Tools-PBIL, "
+                          "OR-Tools-ILS did not run)")  # fmt: skip
+    assert rows[1][2] == ("not tested (CHAPBIL, HA-PBIL, OR-Tools-PBILM, OR-Tools-PBIL did not "
+                          "run)")  # fmt: skip
+    assert rows[4][2].startswith("not tested (CHAPBIL, HA-PBIL, HA-ILS")
+    assert page.verdicts["noncooperative"] == "not tested"
+    # what could be compared is shown, without a verdict on the claim
+    assert "CHAPBILM vs HA-PBILM: " in text and "Verdict: **not tested**: HA-PBIL, " in text
+    nothing = Claims(frames={}, name="none").markdown()
+    assert [r[2].split(" (")[0] for r in shown(nothing)] == ["not tested"] * 5

@@ -73,6 +73,21 @@ def test_a_greedy_only_campaign_draws_no_empty_convergence_figure(tmp_path):
     for tex in (out / "field" / "tables").glob("*.tex"):
         text = tex.read_text()
         assert f"\\label{{tab:field:{tex.stem}}}" in text and "`" not in text
+    # its README shows and lists only the figures drawn, and every figure link resolves
+    readme = (out / "field" / "README.md").read_text()
+    linked = set(re.findall(r"\]\((figures/[^)\s]+)\)", readme))
+    assert linked and all((out / "field" / t).is_file() for t in linked), linked
+    assert "convergence_generations" not in readme and "figures/paths.png" in linked
+    assert "convergence_generations" not in (out / "README_results.md").read_text()
+    # its claims: none of them tested, each naming what did not run, numbered 1-5 as in the table
+    claims = (out / "field" / "claims.md").read_text()
+    rows = re.findall(r"^\| (\d) +\| [^|]+\| \*\*([^*]+)\*\* \(([^)]*)\)", claims, flags=re.M)
+    assert [n for n, _, _ in rows] == ["1", "2", "3", "4", "5"]
+    assert {v for _, v, _ in rows} == {"not tested"}
+    assert rows[2][2] == "CHAPBILM, CHAILS did not run"
+    assert rows[3][2] == "OR-Tools-DP did not run"
+    assert re.findall(r"^## (\d)\. ", claims, flags=re.M) == ["1", "2", "3", "4", "5"]
+    assert "Verdict: **mixed**" not in claims and "Verdict: **fails**" not in claims
 
 
 def test_score_on_paper_instances_prints_no_rows_of_dashes(tmp_path):

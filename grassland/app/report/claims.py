@@ -72,11 +72,34 @@ CLAIM_NAMES = {
     "improvement": "Its improvement percentages (sizes within a factor 2)",
 }
 CLAIM_KEYS = tuple(CLAIM_NAMES)
-#: Verdicts from the strongest to the weakest.
-VERDICTS = ("holds", "consistent", "mixed", "fails")
+#: The claims as the sections of ``claims.md`` title them (numbered 1-5 as in the table).
+SECTION_TITLES = {
+    "noncooperative": CLAIM_NAMES["noncooperative"],
+    "mrels": CLAIM_NAMES["mrels"],
+    "chails": CLAIM_NAMES["chails"],
+    "paths": CLAIM_NAMES["paths"],
+    "improvement": "The improvement percentages (the paper's Table 6)",
+}
+#: Verdicts from the strongest to the weakest, then the verdict of a claim whose algorithms did
+#: not all run in the campaign.
+NOT_TESTED = "not tested"
+VERDICTS = ("holds", "consistent", "mixed", "fails", NOT_TESTED)
 _NAME_OF = {v: k for k, v in LABELS.items()}
 #: The repository's results folder (the bench tables and the held-out campaign beside `paper`).
 RESULTS = Path(__file__).resolve().parents[3] / "results"
+
+
+def needed(claim: str) -> tuple[str, ...]:
+    """The algorithms claim ``claim`` is about: a claim is tested only when all of them ran."""
+    if claim == "noncooperative":
+        return ("chapbilm", *PAPER_NONCOOPERATIVE)
+    if claim == "mrels":
+        return tuple(a for pair in LOCAL_SEARCH_PAIRS for a in pair)
+    if claim == "chails":
+        return ("chapbilm", "chails")
+    if claim == "paths":
+        return ("ortools-dp",)
+    return ("chapbilm", *paper_numbers.IMPROVEMENT)
 
 
 def combine(verdicts: Sequence[str]) -> str:
@@ -110,6 +133,16 @@ def _range(values: Sequence[float | None]) -> str:
 
 def _p(v: float) -> str:
     return "–" if not np.isfinite(v) else f"{v:.2g}"
+
+
+def _cell(j: Judgement, claim: str) -> str:
+    """A claim's verdict in a summary table; a claim not tested names what did not run."""
+    v = j.verdicts.get(claim)
+    if v is None:
+        return "–"
+    if v == NOT_TESTED:
+        return f"**{v}** ({', '.join(label(a) for a in j.missing.get(claim, []))} did not run)"
+    return f"**{v}**"
 
 
 # --- the inputs: per-instance means from the tables -------------------------------------------
@@ -188,6 +221,7 @@ class Judgement:
     paths: dict[int, tuple[int, int]] = field(default_factory=dict)  # side -> (not shortest, n)
     sizes: dict[str, dict[int, tuple[float, float, bool]]] = field(default_factory=dict)
     verdicts: dict[str, str] = field(default_factory=dict)
+    missing: dict[str, list[str]] = field(default_factory=dict)  # claim -> algorithms not run
     layouts: int = 0
 
     def of(self, claim: str) -> list[Comparison]:
@@ -276,10 +310,25 @@ def judge(means: pd.DataFrame, paths_from: pd.DataFrame | None = None,
         _exception(j, wide)
         main = [c.verdict for c in j.of("chails")]
         j.verdicts["chails"] = combine([*main, j.exception_verdict]) if main else "mixed"
-    j.verdicts["paths"] = _paths(j, paths_from if paths_from is not None else means)
+    frame = paths_from if paths_from is not None else means
+    j.verdicts["paths"] = _paths(j, frame)
     if "chapbilm" in algs:
         j.verdicts["improvement"] = _sizes(j, wide)
-    j.verdicts = {k: j.verdicts[k] for k in CLAIM_KEYS if k in j.verdicts}
+    ran = {k: set(frame["algorithm"]) if k == "paths" else algs for k in CLAIM_KEYS}
+    for k in CLAIM_KEYS:  # a claim whose algorithms did not all run is not tested
+        gone = [a for a in needed(k) if a not in ran[k]]
+        if gone:
+            j.missing[k] = ordered(gone)
+            j.verdicts[k] = NOT_TESTED
+    j.verdicts = {k: j.verdicts[k] for k in CLAIM_KEYS}
+    return j
+
+
+def untested(j: Judgement) -> Judgement:
+    """``j`` with every claim not tested, for want of every algorithm (no run was scored)."""
+    for k in CLAIM_KEYS:
+        j.missing[k] = ordered(list(needed(k)))
+        j.verdicts[k] = NOT_TESTED
     return j
 
 
@@ -416,7 +465,7 @@ class Claims:
         gaps = frames.get("gaps")
         self.means = means_from_gaps(gaps) if gaps is not None else pd.DataFrame(
             columns=["instance", "side", "layout", "algorithm", "mean", "best", "lower"])
-        self.j = judge(self.means) if len(self.means) else Judgement([])
+        self.j = judge(self.means) if len(self.means) else untested(Judgement([]))
         self.verdicts = dict(self.j.verdicts)
         self.sides = self.j.sides
         self.extras = (Extras.load(results or RESULTS, self.means)
@@ -443,8 +492,8 @@ class Claims:
         ex = self.extras
         head = ["#", "claim of the paper", "verdict"]
         rows = []
-        for k, v in self.verdicts.items():
-            rows.append([str(CLAIM_KEYS.index(k) + 1), CLAIM_NAMES[k], f"**{v}**"])
+        for k in self.verdicts:
+            rows.append([str(CLAIM_KEYS.index(k) + 1), CLAIM_NAMES[k], _cell(self.j, k)])
         if ex is None:
             return _md(rows, head)
         head = ["#", "claim of the paper", f"`{self.name}` ({self.j.layouts} layouts)"]
@@ -456,9 +505,8 @@ class Claims:
         budgets = list(ex.budgets)
         head += [f"claim 1 at B = {b}" for b in budgets]
         for row, k in zip(rows, self.verdicts, strict=True):
-            row[2] = f"**{self.verdicts[k]}**"
             if ex.heldout is not None:
-                row.append(f"**{ex.heldout.verdicts.get(k, '–')}**")
+                row.append(_cell(ex.heldout, k))
             if ex.readings:
                 got = [j.verdicts.get(k, "–") for j in ex.readings.values()]
                 counts = ", ".join(f"{v} {got.count(v)}" for v in VERDICTS if got.count(v))
@@ -503,12 +551,12 @@ class Claims:
         return out
 
     def _sections(self, j: Judgement, title_suffix: str = "") -> list[str]:
-        out = []
-        v = j.verdicts
+        out: dict[str, str] = {}
+        v = {k: x for k, x in j.verdicts.items() if x != NOT_TESTED}
         if "noncooperative" in v:
-            out.append(f"## 1. CHAPBILM beats each noncooperative variant in every scenario"
-                       f"{title_suffix}\n\nVerdict: **{v['noncooperative']}** (holds when it "
-                       "holds against every variant).\n\n"
+            out["noncooperative"] = (f"## 1. CHAPBILM beats each noncooperative variant in "
+                       f"every scenario{title_suffix}\n\nVerdict: **{v['noncooperative']}** "
+                       "(holds when it holds against every variant).\n\n"
                        + self._comparison_table(j, "noncooperative",
                                                 self._paper_ranges("noncooperative"))
                        + "\n\n`+`: CHAPBILM's mean over the scenario's layouts is ahead, `−` "
@@ -516,7 +564,7 @@ class Claims:
                        "(each layout's mean over its scenarios and runs); Holm over the ten "
                        "joint tests of claims 1-3.\n")  # fmt: skip
         if "mrels" in v:
-            out.append(f"## 2. MRELS improves PBIL{title_suffix}\n\nVerdict: **{v['mrels']}** "
+            out["mrels"] = (f"## 2. MRELS improves PBIL{title_suffix}\n\nVerdict: **{v['mrels']}** "
                        "(holds when it holds in every pair with and without MRELS).\n\n"
                        + self._comparison_table(j, "mrels", self._paper_ranges("mrels"))
                        + "\n\nThe paper's gains are computed from its rounded averages (its "
@@ -543,7 +591,7 @@ class Claims:
                          f"{c.mean_d:+.2f}, p = {_p(c.p)}, p Holm = {_p(c.p_holm)}; improvement "
                          f"{c.pooled:+.1f} % [{c.ci[0]:+.1f}, {c.ci[1]:+.1f}]). Exception "
                          f"(comparable at 500 and 900): **{j.exception_verdict}**.")
-            out.append(f"## 3. CHAPBILM beats CHAILS except at 500 and 900{title_suffix}\n\n"
+            out["chails"] = (f"## 3. CHAPBILM beats CHAILS except at 500 and 900{title_suffix}\n\n"
                        f"Verdict: **{v['chails']}** (the main part and the exception "
                        f"combined).{joint}\n\n"
                        + _md(rows, ["scenario", "the paper says", "paper: improvement %",
@@ -551,7 +599,7 @@ class Claims:
                        + "\n")  # fmt: skip
         if "paths" in v:
             rows = [[f"{s}x{s}", f"{w}/{n}"] for s, (w, n) in j.paths.items()]
-            out.append(f"## 4. The best path is not the shortest{title_suffix}\n\nVerdict: "
+            out["paths"] = (f"## 4. The best path is not the shortest{title_suffix}\n\nVerdict: "
                        f"**{v['paths']}** (holds when, on at least half the layouts of every "
                        "scenario, the reference restores more than the shortest tour can with its "
                        "best allocation).\n\n"
@@ -573,15 +621,32 @@ class Claims:
                     row.append(f"{pv:.1f} / {ov:.1f}" + ("" if ok else " ✗"))
                 row.append(f"**{tally([c[2] for c in cells.values()])}**")
                 rows.append(row)
-            out.append(f"## 5. The improvement percentages (the paper's Table 6){title_suffix}"
-                       f"\n\nVerdict: **{v['improvement']}** (per rival: holds when ours is "
-                       f"within a factor {FACTOR:g} of the paper's, with the same sign, in every "
-                       "scenario; descriptive, no test).\n\n"
+            out["improvement"] = (f"## 5. The improvement percentages (the paper's Table 6)"
+                       f"{title_suffix}\n\nVerdict: **{v['improvement']}** (per rival: holds "
+                       f"when ours is within a factor {FACTOR:g} of the paper's, with the same "
+                       "sign, in every scenario; descriptive, no test).\n\n"
                        + _md(rows, ["rival", *(f"{s}x{s} paper / ours" for s in j.sides),
                                     "verdict"])
                        + "\n\n`✗`: outside the factor. Improvement = 100 (avg CHAPBILM - avg "
                        "rival) / avg rival.\n")  # fmt: skip
-        return out
+        return [out[k] if k in out else self._not_tested(j, k, title_suffix) for k in CLAIM_KEYS]
+
+    @staticmethod
+    def _not_tested(j: Judgement, claim: str, title_suffix: str) -> str:
+        """The section of a claim whose algorithms did not all run: which did not, and what the
+        comparisons that could be made show (for information: no verdict on part of a claim)."""
+        gone = ", ".join(label(a) for a in j.missing.get(claim, []))
+        text = (f"## {CLAIM_KEYS.index(claim) + 1}. {SECTION_TITLES[claim]}{title_suffix}\n\n"
+                f"Verdict: **{NOT_TESTED}**: {gone} did not run in this campaign (the claim is "
+                f"about {', '.join(label(a) for a in needed(claim))}).")  # fmt: skip
+        done = [c for c in j.of(claim) if c.layouts]
+        if done:
+            text += (" Of its comparisons, the ones this campaign could make (p not corrected "
+                     "for the tests that could not be made): "
+                     + "; ".join(f"{label(c.a)} vs {label(c.b)}: {c.verdict} (improvement "
+                                 f"{c.pooled:+.1f} % over {c.layouts} layouts, p = {_p(c.p)})"
+                                 for c in done) + ".")  # fmt: skip
+        return text + "\n"
 
     def _readings_section(self) -> str:
         ex = self.extras
