@@ -44,12 +44,22 @@ lint: $(STAMP)
 	$(BIN)/mypy grassland formulations heuristics baselines benchmarks tools
 	$(BIN)/python tools/lint_imports.py
 
+# the project's own bytecode, written even where PYTHONDONTWRITEBYTECODE is set (as on this
+# machine and its CI): the tests start a few hundred Python processes (CLI calls, campaign
+# workers, plugin runs), and each would otherwise compile the project's 23,000 lines from source
+# again (about 0.2 s of CPU each). Incremental: only files edited since are compiled again.
+BYTECODE := $(BIN)/python -m compileall -q -j 0 grassland formulations heuristics baselines benchmarks tools examples
+# pytest then keeps its rewritten test modules too (it writes none under PYTHONDONTWRITEBYTECODE)
+PYTEST   := PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest
+
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" -n $(JOBS)
+	@$(BYTECODE) > /dev/null
+	$(PYTEST) -q -m "not slow" -n $(JOBS)
 
 # the gap gate and the long cross-checks (tests/slow and tests marked slow); CI runs them too
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -m slow -n $(JOBS)
+	@$(BYTECODE) > /dev/null
+	$(PYTEST) -q -m slow -n $(JOBS)
 
 test: lint unit
 
@@ -57,7 +67,8 @@ test: lint unit
 # that pass only after, or before, another one
 SEED ?= random
 test-random: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow" -n $(JOBS) -o addopts="-ra" $(if $(filter random,$(SEED)),,--randomly-seed=$(SEED))
+	@$(BYTECODE) > /dev/null
+	$(PYTEST) -q -m "not slow" -n $(JOBS) -o addopts="-ra" $(if $(filter random,$(SEED)),,--randomly-seed=$(SEED))
 
 # the same lint and tests in a throwaway venv of the newest releases (not the lock): an upstream
 # break shows up here as a lock to refresh, not as a red CI. Not part of .ci/run.

@@ -83,6 +83,18 @@ LONG_CROSS_CHECKS = (
     "tests/app/test_first_day.py::test_no_reference_is_said_once_and_labelled_the_best_run",
     "tests/app/test_first_day_report.py::test_a_greedy_only_campaign_draws_no_empty_convergence_figure",
     "tests/app/test_campaign.py::test_serial_joblib_and_dask_give_the_same_rows",
+    # 5-13 s of CPU each on a quiet machine (issue 22, --durations of 2026-12-20): the whole report
+    # of a campaign written twice, a campaign README's links, a compare through --instances, the
+    # hardest brute-force family and the N = 7 quality check. The quick loop keeps the report
+    # tables (test_reports.py, test_report_stats.py), test_sources.py's other cases, the other
+    # eight families and the two N = 6 quality checks
+    "tests/app/test_report_bytes.py::test_timings_are_kept_apart",
+    "tests/app/test_report_bytes.py::test_claims_verdicts_follow_from_the_gaps_table",
+    "tests/app/test_report_bytes.py::test_records_of_the_store_keep_their_evaluation_counts",
+    "tests/app/test_campaign_readme.py::test_every_relative_link_resolves",
+    "tests/app/test_sources.py::test_compare_instances_flag",
+    "tests/formulations/test_unseen_families.py::test_labelling_equals_brute_force_at_n6[hard]",
+    "tests/heuristics/test_cooperative.py::test_quality_against_proven_optima[small-s800-n7-i2]",
 )
 
 

@@ -47,9 +47,13 @@ def test_the_bound_tests_see_every_proven_reference() -> None:
         assert counts[f"{family}.csv"] >= 12, counts
 
 
+# every proven reference: a third of each file (rows 0, 3, 6, ...) in the quick loop, the other
+# two thirds (0.1-0.3 s each, 40 s in all) in make test-slow
+@pytest.mark.parametrize("part", [0, pytest.param(1, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", REFERENCE_FILES)
-def test_relaxation_never_below_a_proven_optimum(name: str) -> None:
-    rows = proven(name)
+def test_relaxation_never_below_a_proven_optimum(name: str, part: int) -> None:
+    rows = [row for i, row in enumerate(proven(name)) if (i % 3 != 0) == bool(part)]
+    assert rows
     for inst_name, optimum in rows:
         inst = read_instance(INSTANCES / f"{inst_name}.json")
         bound = global_upper_bound(inst)

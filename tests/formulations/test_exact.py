@@ -69,9 +69,15 @@ CASES = [
     for s, side in enumerate(SIDES)
     for k, n in enumerate((5, 5, 6, 6, 6))
 ] + [(600, 7, 11), (900, 7, 33)]
+# the quick loop keeps the N = 5 cases and the first N = 6 one of each scenario (18 of 32, a
+# second each); the other 14 (N = 6 and 7, 2-4 s each) are a cross-check of make test-slow
+QUICK = {(side, n, seed) for side, n, seed in CASES if n == 5 or seed % 7 == 2}
+CASE_PARAMS = [
+    pytest.param(*case, marks=() if case in QUICK else pytest.mark.slow) for case in CASES
+]
 
 
-@pytest.mark.parametrize(("side", "n", "seed"), CASES)
+@pytest.mark.parametrize(("side", "n", "seed"), CASE_PARAMS)
 def test_milp_optimum_equals_brute_force(side: int, n: int, seed: int) -> None:
     inst = random_instance(seed, n, side, seed_capacity=seed % 3 == 0)
     oracle = brute_force(inst)
