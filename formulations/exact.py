@@ -31,6 +31,10 @@ METHODS = ("milp", "labelling", "ngroute", "auto")
 AUTO_MILP_MAX_N = 8
 #: Visit-price (subgradient) rounds of the ng-route bound after its DSSR rounds (docs/exact.md).
 NG_PRICE_ROUNDS = 12
+#: Cells of the ng-route bound: ``load`` (a load grid, a price on the battery) or ``units`` (the
+#: exact units sown, no battery price; valid but weaker on the N = 30 ``uniform`` set, see
+#: docs/exact.md). Same tuple as ``grassland.formulations.ngroute.CELLS``.
+NG_CELLS = ("load", "units")
 
 Plan = tuple[np.ndarray, np.ndarray]
 
@@ -38,7 +42,8 @@ Plan = tuple[np.ndarray, np.ndarray]
 def check_params(params: dict[str, Any]) -> dict[str, Any]:
     """Validated options with their defaults; an unknown or bad one is an :class:`InputError`."""
     allowed = {
-        "threads", "method", "tangents", "oa_scope", "max_passes", "memory_limit_gb", "schedule"
+        "threads", "method", "tangents", "oa_scope", "max_passes", "memory_limit_gb", "schedule",
+        "ng_cells",
     }
     unknown = sorted(set(params) - allowed)
     if unknown:
@@ -48,7 +53,7 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
         )
     out = {"threads": 1, "method": "auto", "tangents": 16,
            "oa_scope": "load", "max_passes": 1000, "memory_limit_gb": 6.0,
-           "schedule": "descend", **params}
+           "schedule": "descend", "ng_cells": "load", **params}
     mem = out["memory_limit_gb"]
     if isinstance(mem, bool) or not isinstance(mem, int | float) or not mem > 0:
         raise InputError(f"algorithm 'exact': memory_limit_gb must be a number > 0, got {mem!r}")
@@ -56,7 +61,8 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
         value = out[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise InputError(f"algorithm 'exact': {key} must be an integer >= 1, got {value!r}")
-    choices = {"method": METHODS, "oa_scope": ("load", "tour"), "schedule": SCHEDULES}
+    choices = {"method": METHODS, "oa_scope": ("load", "tour"), "schedule": SCHEDULES,
+               "ng_cells": NG_CELLS}
     for key, allowed_values in choices.items():
         if out[key] not in allowed_values:
             raise InputError(
@@ -74,13 +80,13 @@ def _auto_method(inst: Instance) -> str:
 
 
 def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, threads: int,
-                   memory_limit_gb: float) -> Result:
+                   memory_limit_gb: float, cells: str = "load") -> Result:
     """The incumbent (handed in, or the exact allocation of the nearest-neighbour tours) under
     the tighter of the ng-route Lagrangian bound (:mod:`grassland.formulations.ngroute`) and the
     every-tour relaxation; ``optimal`` when the plan meets the bound, ``time_limit`` when the
     bound was cut short, ``feasible`` otherwise (both bounds, no proof)."""
     from grassland.formulations.labelling import _internal_incumbent, best_candidate
-    from grassland.formulations.ngroute import ng_upper_bound
+    from grassland.formulations.ngroute import ng_units_bound, ng_upper_bound
     from grassland.formulations.relaxation import global_upper_bound
 
     start = time.perf_counter()
@@ -102,11 +108,16 @@ def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, t
                       stats={**stats, "upper_bound_source": source},
                       exact=ExactStats("infeasible", None, None, "ngroute"))
     if upper is None or best is None or best_units < upper:
-        ng = ng_upper_bound(inst, threads=threads, deadline=deadline,
-                            max_bytes=int(min(memory_limit_gb, 12.0) * 2**30 / 2),
-                            price_rounds=NG_PRICE_ROUNDS,
-                            target=None if best is None else float(best_units))
-        stats.update(ng_bound=ng.bound, ng_lambda=ng.lam, ng_memory=ng.neighbours,
+        max_bytes = int(min(memory_limit_gb, 12.0) * 2**30 / 2)
+        if cells == "units":
+            ng = ng_units_bound(inst, threads=threads, deadline=deadline, max_bytes=max_bytes,
+                                units_cap=relax.bound,
+                                target_units=None if best is None else best_units)
+        else:
+            ng = ng_upper_bound(inst, threads=threads, deadline=deadline, max_bytes=max_bytes,
+                                price_rounds=NG_PRICE_ROUNDS, units_bound=relax.bound,
+                                target=None if best is None else float(best_units))
+        stats.update(ng_cells=cells, ng_bound=ng.bound, ng_lambda=ng.lam, ng_memory=ng.neighbours,
                      ng_evaluations=len(ng.evaluations), ng_s=round(ng.seconds, 3),
                      ng_final_bins=max((e["bins"] for e in ng.evaluations), default=None),
                      ng_visit_rounds=sum(e["phase"] == "visits" for e in ng.evaluations))
@@ -150,7 +161,8 @@ def solve(
     ``memory_limit_gb`` (labelling: estimated tables and labels, default 6; beyond it the search
     stops with status ``memory_limit``, its best plan and the bound), ``schedule`` (labelling:
     ``descend`` default, the targets from the root bound down, so a stopped search keeps the
-    bound it proved; ``ascend``, from the incumbent up).
+    bound it proved; ``ascend``, from the incumbent up), ``ng_cells`` (ng-route: ``load``
+    default, a load grid under a battery price; ``units``, cells by exact units).
 
     Returns
     -------
@@ -178,7 +190,7 @@ def solve(
     }
     if method == "ngroute":
         result = _solve_ngroute(inst, incumbent, left, opts["threads"],
-                                float(opts["memory_limit_gb"]))
+                                float(opts["memory_limit_gb"]), opts["ng_cells"])
         result.stats = {**base_stats, **result.stats}
         result.runtime_s = time.perf_counter() - start
         return result

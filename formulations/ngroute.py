@@ -50,6 +50,8 @@ class NgBound:
     seconds: float = 0.0
     neighbours: int = 0
     bins: int = 0
+    prices: np.ndarray | None = None  # the visit prices of the best evaluation
+    memory: np.ndarray | None = None  # the grown ng memories (``nb`` rows, padded with -1)
 
 
 def neighbourhoods(inst: Instance, size: int) -> np.ndarray:
@@ -118,7 +120,7 @@ class Programme:
     """The tables of one instance for a fixed neighbourhood size and load grid."""
 
     def __init__(self, inst: Instance, neighbours: int, bins: int,
-                 nb: np.ndarray | None = None) -> None:
+                 nb: np.ndarray | None = None, top: float | None = None) -> None:
         self.inst = inst
         n = inst.n
         self.n = n
@@ -126,7 +128,7 @@ class Programme:
         self.size = self.nb.shape[1]
         self.nbpos, self.mapbit = _maps(self.nb, n)
         self.bins = bins
-        top = load_top(inst)
+        top = load_top(inst) if top is None else min(float(top), load_top(inst))
         self.delta = top / (bins - 1) if top > 0 else 1.0
         self.legc = inst.k * np.ascontiguousarray(inst.dist[1:, 1:], dtype=float)
         self.legc0 = inst.k * np.ascontiguousarray(inst.dist[0, 1:], dtype=float)
@@ -236,18 +238,23 @@ def ng_upper_bound(
     *,
     neighbours: int = 8,
     bins: int = 200,
-    final_bins: int | None = 800,
+    final_bins: int | None = 1600,
     lam_guess: float | None = None,
     iterations: int = 8,
     dssr_rounds: int = 6,
     memory_size: int = 10,
     price_rounds: int = 0,
     target: float | None = None,
+    units_bound: int | None = None,
     threads: int = 1,
     deadline: float = math.inf,
     max_bytes: int = 4 << 30,
 ) -> NgBound:
     """The ng-route Lagrangian bound (module docstring).
+
+    ``units_bound``, a known upper bound on the optimum (e.g. the every-tour relaxation's),
+    caps the load grid at :func:`plan_load_top` (no plan carries more), so the same bins are
+    finer; the cap shrinks with every better bound found here.
 
     1. golden section on ``mu = 1 / lam`` with the ``neighbours`` nearest areas as memory and a
        grid of ``bins`` loads;
@@ -272,10 +279,14 @@ def ng_upper_bound(
     best: tuple[float, int | None, float, float, np.ndarray | None] = (
         math.inf, None, lam_guess, math.inf, None)
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    cap_units = units_bound
+
+    def grid(size: int) -> Programme:
+        return Programme(inst, 0, size, nb=nb, top=plan_load_top(inst, cap_units))
 
     def probe(lam: float, p: Programme, phase: str, record: bool = False,  # type: ignore[no-untyped-def]
               prices: np.ndarray | None = None):
-        nonlocal best
+        nonlocal best, cap_units
         t0 = time.perf_counter()
         w, walk = p.value(lam, threads, pool, record=record, deadline=deadline, prices=prices)
         if w is None:  # stopped by the deadline: nothing proved
@@ -283,14 +294,17 @@ def ng_upper_bound(
         real, floor = bound_at(inst, w, lam, prices)
         repeats = None if walk is None else len(walk) - len({a for a, _ in walk})
         evals.append({"phase": phase, "lam": lam, "bins": p.bins, "memory": p.size,
+                      "top": round(p.delta * (p.bins - 1), 3),
                       "value": w, "bound": real, "repeats": repeats,
                       "s": round(time.perf_counter() - t0, 3)})
         if real < best[0]:
             best = (real, floor, lam, w, None if prices is None else prices.copy())
+        if floor is not None and (cap_units is None or floor < cap_units):
+            cap_units = floor  # a valid bound: the next grids need no heavier load
         return real, walk
 
     try:
-        prog = Programme(inst, 0, bins, nb=nb)
+        prog = grid(bins)
         lo, hi = 0.25 / lam_guess, 4.0 / lam_guess
         ratio = (math.sqrt(5) - 1) / 2
         a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
@@ -319,7 +333,7 @@ def ng_upper_bound(
                 break
             if programme_bytes(inst.n, nb.shape[1], bins, True) > max_bytes:
                 break
-            real, walk = probe(lam, Programme(inst, 0, bins, nb=nb),
+            real, walk = probe(lam, grid(bins),
                                "dssr" if r < dssr_rounds else "visits", record=True,
                                prices=prices)
             if walk is None:
@@ -354,9 +368,238 @@ def ng_upper_bound(
                 fit = int(bins * (deadline - time.perf_counter()) / (1.3 * t_eval))
                 fine = min(final_bins, fit)
             if fine > bins and programme_bytes(inst.n, size, fine, False) <= max_bytes:
-                probe(best[2], Programme(inst, 0, fine, nb=nb), "final", prices=best[4])
+                probe(best[2], grid(fine), "final", prices=best[4])
     finally:
         if pool is not None:
             pool.shutdown()
     return NgBound(bound=best[1], value=best[3], lam=best[2], evaluations=evals,
-                   seconds=time.perf_counter() - start, neighbours=int(nb.shape[1]), bins=bins)
+                   seconds=time.perf_counter() - start, neighbours=int(nb.shape[1]), bins=bins,
+                   prices=best[4], memory=nb)
+
+
+# --- cells by exact units (``cells="units"``): no price on the battery ----------------------
+
+#: The two ways of indexing the cells: a load grid with a battery price, or the exact units.
+CELLS = ("load", "units")
+
+
+def units_feasible(inst: Instance, closing: np.ndarray, prices: np.ndarray | None) -> np.ndarray:
+    """``closing[U] <= E_max - sum pi`` with ``closing`` lowered by the safety slack: the unit
+    totals some walk may reach within the battery (every plan's total is among them)."""
+    limit = float(inst.energy_limit)
+    total = 0.0 if prices is None else float(np.sum(prices))
+    scale = 0.0 if prices is None else float(np.sum(np.abs(prices)))
+    finite = np.isfinite(closing)
+    safe = np.where(finite, closing - VALUE_RTOL * (np.abs(np.where(finite, closing, 0.0))
+                                                   + limit + scale), np.inf)
+    return safe <= limit - total
+
+
+class UnitsProgramme(Programme):
+    """The ng-route tables with cells ``(visits, first area, memory, exact units U)``.
+
+    ``units_cap`` is a known upper bound on every plan's total (default: the sum of the
+    capacities); no suffix needs more than ``units_cap`` minus one unit per visit still to come.
+    """
+
+    def __init__(self, inst: Instance, nb: np.ndarray, units_cap: int | None = None) -> None:
+        cap_sum = int(inst.cap.sum())
+        ucap = cap_sum if units_cap is None else max(0, min(int(units_cap), cap_sum))
+        super().__init__(inst, 0, ucap + 1, nb=nb)
+        self.units_cap = ucap
+        self.top = load_top(inst)
+
+    def units_value(self, threads: int = 1, pool: ThreadPoolExecutor | None = None,
+                    record: bool = False, deadline: float = math.inf,
+                    prices: np.ndarray | None = None,
+                    ) -> tuple[np.ndarray | None, list[tuple[int, int]] | None]:
+        """``closing[U]``: the least ``E - sum_visits pi_g`` over the walks of exactly ``U``
+        units (``inf``: none within the battery; ``None``: stopped by the deadline), and with
+        ``record`` a walk attaining it at the largest ``U`` within the battery."""
+        inst, n, npi, nu = self.inst, self.n, 1 << self.size, self.bins
+        pr = np.zeros(n) if prices is None else np.asarray(prices, dtype=float)
+        cost = np.ascontiguousarray(np.outer(self.unit, self.s) - pr[:, None])
+        # cells that cannot be completed within the battery are dropped: every further visit
+        # costs at least the cheapest priced unit, the take-off leg at least the nearest one empty
+        limit = float(inst.energy_limit) - float(pr.sum())
+        limit += 2 * VALUE_RTOL * (abs(limit) + float(inst.energy_limit) + float(np.abs(pr).sum()))
+        cmin = float(np.min(cost[:, 1]))
+        mass = float(inst.mass)
+        take_off = float(self.legc0.min()) * mass**1.5
+
+        def vmax(m: int) -> float:
+            return limit - (n - m) * cmin - take_off + 1e-9 * abs(limit)
+
+        V = np.full((n, npi, nu), np.inf)
+        LV = np.full((n, npi, nu), np.inf)
+        alive = np.zeros((n, npi), dtype=np.bool_)
+        shape = (n, npi, nu) if record else (1, 1, 1)
+        pars_a: list[np.ndarray] = []
+        pars_v: list[np.ndarray] = [np.zeros(shape, dtype=np.int32)]
+        q, top, ucap = self.q, float(self.top), self.units_cap
+        kern.first_stage_units(self.home, q, cost, self.cap, top, ucap - (n - 1), vmax(1),
+                               V, LV, alive, pars_v[0], record)
+        A = np.empty_like(V)
+        LA = np.empty_like(V)
+        alive_a = np.zeros_like(alive)
+        pool_chunks = _chunks(n, threads)
+        for m in range(2, n + 1):
+            if time.perf_counter() > deadline:
+                return None, None
+            par_a = np.zeros(shape, dtype=np.int32)
+            par_v = np.zeros(shape, dtype=np.int32)
+            A.fill(np.inf)
+            LA.fill(np.inf)
+            alive_a[:] = False
+            _run(pool, [(kern.legs_phase, (V, LV, alive, self.nbpos, self.mapbit, self.legc,
+                                           mass, lo, hi, A, LA, alive_a, par_a, record))
+                        for lo, hi in pool_chunks])
+            V.fill(np.inf)
+            LV.fill(np.inf)
+            alive[:] = False
+            umax, vm = ucap - (n - m), vmax(m)
+            _run(pool, [(kern.seed_phase_units, (A, LA, alive_a, q, cost, self.cap, top, umax,
+                                                 vm, lo, hi, V, LV, alive, par_v, record))
+                        for lo, hi in pool_chunks])
+            if record:
+                pars_a.append(par_a)
+                pars_v.append(par_v)
+        closing = np.full(nu, np.inf)
+        bf = np.full(nu, -1, dtype=np.int64)
+        bp = np.full(nu, -1, dtype=np.int64)
+        kern.close_units(V, LV, alive, self.legc0, mass, closing, bf, bp)
+        if not record:
+            return closing, None
+        ok = np.flatnonzero(units_feasible(inst, closing, prices))
+        if ok.size == 0:
+            return closing, None
+        u = int(ok[-1])
+        f, p, b = int(bf[u]), int(bp[u]), u
+        walk: list[tuple[int, int]] = []
+        for m in range(n - 1, -1, -1):
+            code = int(pars_v[m][f, p, b])
+            walk.append((f, code % 64))
+            if m == 0:
+                break
+            b = code // 64
+            code = int(pars_a[m - 1][f, p, b])
+            f, p = code // npi, code % npi
+        return closing, walk
+
+
+def ng_units_bound(
+    inst: Instance,
+    *,
+    neighbours: int = 8,
+    rounds: int = 30,
+    dssr_rounds: int = 6,
+    memory_size: int = 10,
+    units_cap: int | None = None,
+    target_units: int | None = None,
+    threads: int = 1,
+    deadline: float = math.inf,
+    max_bytes: int = 4 << 30,
+) -> NgBound:
+    """The ng-route bound with cells by exact units (``cells="units"``): no battery price.
+
+    Each evaluation gives ``closing[U]``, a lower bound on ``E - sum pi`` of every walk (so every
+    plan) with ``U`` units; the bound is the largest ``U`` with ``closing[U] <= E_max - sum pi``.
+    Up to ``rounds`` recorded evaluations: the walk attaining ``closing[B]`` at the bound ``B``
+    grows the memories where it repeats an area (DSSR, the first ``dssr_rounds`` rounds memories
+    only; at most ``memory_size`` areas each), and the visit prices ``pi`` take a Polyak step
+    that raises ``L_B(pi) = closing[B] + sum pi`` (a lower bound on the energy of every plan of
+    ``B`` units, concave in ``pi`` with subgradient ``1 - x_g``) towards a target just above
+    ``E_max``; the step halves after two rounds without a better bound. ``units_cap`` is a known
+    upper bound (e.g. the every-tour relaxation's); ``target_units`` a known plan's units (the
+    rounds stop when the bound meets it). ``lam`` of the result is 0 (no battery price).
+    """
+    start = time.perf_counter()
+    nb = neighbourhoods(inst, neighbours)
+    evals: list[dict[str, Any]] = []
+    best_bound: int | None = None  # from the evaluations only
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    limit = float(inst.energy_limit)
+    prices = np.zeros(inst.n)
+    theta, stall = 1.0, 0
+    ucap = units_cap
+    try:
+        for r in range(rounds):
+            if time.perf_counter() > deadline:
+                break
+            prog = UnitsProgramme(inst, nb, ucap)
+            if programme_bytes(inst.n, nb.shape[1], prog.bins, True) > max_bytes:
+                break
+            t0 = time.perf_counter()
+            pr = prices if r >= dssr_rounds or prices.any() else None
+            closing, walk = prog.units_value(threads, pool, record=True, deadline=deadline,
+                                             prices=pr)
+            if closing is None:
+                break
+            ok = np.flatnonzero(units_feasible(inst, closing, pr))
+            bound = int(ok[-1]) if ok.size else None
+            repeats = None if walk is None else len(walk) - len({a for a, _ in walk})
+            evals.append({"phase": "units-dssr" if r < dssr_rounds else "units-visits",
+                          "lam": 0.0, "bins": prog.bins, "memory": prog.size,
+                          "value": float(closing[bound]) if bound is not None else math.inf,
+                          "bound": bound, "repeats": repeats,
+                          "s": round(time.perf_counter() - t0, 3)})
+            if bound is None:  # no walk within the battery: no plan at all
+                best_bound = None
+                break
+            improved = best_bound is None or bound < best_bound
+            if improved:
+                best_bound = bound
+                ucap = bound  # later evaluations need no cell above it
+            if target_units is not None and best_bound is not None \
+                    and best_bound <= target_units:
+                break
+            if walk is None:
+                break
+            grown = grow_neighbourhoods(nb, walk, memory_size)
+            same = grown.shape == nb.shape and bool((grown == nb).all())
+            counts = np.bincount([a for a, _ in walk], minlength=inst.n)
+            grad = 1.0 - counts  # ascent direction of L_B in pi
+            norm = float(grad @ grad)
+            if r >= dssr_rounds - 1 or same:
+                if norm == 0.0 and same:
+                    break  # an elementary walk: neither memories nor prices move it
+                if improved:
+                    stall = 0
+                else:
+                    stall += 1
+                    if stall >= 2:
+                        theta, stall = theta / 2, 0
+                lb = float(closing[bound]) + float(prices.sum() if pr is not None else 0.0)
+                # one unit's energy above the battery: the energy B + 1 units would need
+                goal = limit * (1.0 + 1.0 / max(bound, 1))
+                if norm > 0.0:
+                    prices = prices + theta * max(goal - lb, 1e-3 * limit) / norm * grad
+            nb = grown
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return NgBound(bound=best_bound, value=math.nan, lam=0.0, evaluations=evals,
+                   seconds=time.perf_counter() - start, neighbours=int(nb.shape[1]),
+                   bins=0 if not evals else int(evals[-1]["bins"]))
+
+
+def plan_load_top(inst: Instance, units_bound: int | None) -> float:
+    """No plan of at most ``units_bound`` units takes off with more seed than this: one unit at
+    every area (``sigma >= 1``), the rest on the heaviest units first (a knapsack solved
+    greedily, exact for unit sizes); at most :func:`load_top`. With ``units_bound`` below ``n``
+    there is no plan at all (0)."""
+    top = load_top(inst)
+    if units_bound is None:
+        return top
+    extra = int(units_bound) - inst.n
+    if extra < 0:
+        return 0.0
+    load = float(inst.q.sum())
+    for g in np.argsort(-inst.q, kind="stable"):
+        take = min(extra, int(inst.cap[g]) - 1)
+        load += take * float(inst.q[g])
+        extra -= take
+        if extra <= 0:
+            break
+    # the products above are exact to a few ulps; a relative hair of room keeps every plan in
+    return min(top, load * (1.0 + 1e-9))

@@ -155,3 +155,100 @@ def close(V: np.ndarray, LV: np.ndarray, alive: np.ndarray, legc0: np.ndarray,
                     best = v
                     bf, bp, bb = f, pi, b
     return best, bf, bp, bb
+
+
+# --- cells indexed by the exact number of units sown (``cells="units"``) --------------------
+#
+# ``V[f, P, U]``: the least ``E - sum_visits pi_g`` over the suffixes of ``m`` visits that start
+# at ``f``, remember ``P`` and sow exactly ``U`` units; ``LV[f, P, U]`` the least exact load among
+# them (a different suffix may attain it). The legs are priced at ``LV`` (``legs_phase`` above,
+# unchanged): both are lower bounds of every suffix of the cell and the energy grows with the
+# load, so by induction every cell is at most the value of each suffix in it. ``U`` is exact, so
+# the battery needs no price.
+
+
+@njit(cache=True, nogil=True)
+def first_stage_units(
+    home: np.ndarray, q: np.ndarray, cost: np.ndarray, cap: np.ndarray, top: float,
+    umax: int, vmax: float, V: np.ndarray, LV: np.ndarray, alive: np.ndarray,
+    par_v: np.ndarray, record: bool,
+) -> None:
+    """One visit: ``f`` with ``s <= umax`` units (load at most ``top``), then home; cells whose
+    value exceeds ``vmax`` are dropped (no completion can fit the battery)."""
+    n = V.shape[0]
+    for f in range(n):
+        for s in range(1, cap[f] + 1):
+            load = q[f] * s
+            if s > umax or load > top:
+                break
+            v = home[f] + cost[f, s]
+            if v > vmax:
+                continue
+            V[f, 1, s] = v
+            LV[f, 1, s] = load
+            if record:
+                par_v[f, 1, s] = s
+            alive[f, 1] = True
+
+
+@njit(cache=True, nogil=True)
+def seed_phase_units(
+    A: np.ndarray, LA: np.ndarray, alive_a: np.ndarray, q: np.ndarray, cost: np.ndarray,
+    cap: np.ndarray, top: float, umax: int, vmax: float, g_lo: int, g_hi: int, V: np.ndarray,
+    LV: np.ndarray, alive: np.ndarray, par_v: np.ndarray, record: bool,
+) -> None:
+    """``s`` units at ``g``: cell ``U`` goes to cell ``U + s`` (at most ``umax``) with the value
+    ``A + cost[g, s]`` and the load ``LA + q_g s`` (at most ``top``, the battery's and the seed
+    capacity's cap on any take-off load); values above ``vmax`` are dropped."""
+    n, npi, nu = A.shape
+    for g in range(g_lo, g_hi):
+        for pi in range(npi):
+            if not alive_a[g, pi]:
+                continue
+            arow = A[g, pi]
+            larow = LA[g, pi]
+            vrow = V[g, pi]
+            lvrow = LV[g, pi]
+            for u in range(nu):
+                if arow[u] == np.inf:
+                    continue
+                for s in range(1, cap[g] + 1):
+                    t = u + s
+                    load = larow[u] + q[g] * s
+                    if t > umax or load > top:
+                        break
+                    v = arow[u] + cost[g, s]
+                    if v > vmax:
+                        continue
+                    if v < vrow[t]:
+                        vrow[t] = v
+                        if record:
+                            par_v[g, pi, t] = u * 64 + s
+                    if load < lvrow[t]:
+                        lvrow[t] = load
+            for u in range(nu):
+                if vrow[u] < np.inf:
+                    alive[g, pi] = True
+                    break
+
+
+@njit(cache=True, nogil=True)
+def close_units(V: np.ndarray, LV: np.ndarray, alive: np.ndarray, legc0: np.ndarray,
+                mass: float, best: np.ndarray, bf: np.ndarray, bp: np.ndarray) -> None:
+    """``best[U]``: the least ``V + k d(0, f) (M + LV)^1.5`` over the cells of ``U`` units (the
+    take-off leg carries the whole load), ``bf[U], bp[U]`` the cell attaining it."""
+    n, npi, nu = V.shape
+    for f in range(n):
+        for pi in range(npi):
+            if not alive[f, pi]:
+                continue
+            row = V[f, pi]
+            for u in range(nu):
+                if row[u] == np.inf:
+                    continue
+                x = mass + LV[f, pi, u]
+                v = row[u] + legc0[f] * x * np.sqrt(x)
+                if v < best[u]:
+                    best[u] = v
+                    bf[u] = f
+                    bp[u] = pi
