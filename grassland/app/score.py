@@ -240,6 +240,59 @@ def _head(label: str, instances: Sequence[Instance], names: Sequence[str], files
     )
 
 
+def scored_plans(sc: Any, instances: Sequence[Instance], refs: Any) -> dict[str, Any]:
+    """Per scenario (its first instance): the shortest and the optimal plan, as the files gave
+    them. Unlike a campaign's report (:func:`grassland.app.report.plans.scenario_plans`), the
+    shortest tour keeps its own re-scored allocation: ``score`` scores plans, it does not
+    re-optimise them, and the exact allocation of a 200-area tour with a large battery is a
+    dynamic programme of minutes (3.5 CPU-minutes on one file at N = 200 before this)."""
+    from grassland.app.report.names import label
+    from grassland.app.report.plans import Plan, ScenarioPlans, instance_meta
+    from grassland.core.tours import tour_length
+
+    meta = instance_meta(instances)
+    by_name = {i.name: i for i in instances}
+    out: dict[str, Any] = {}
+    for side in sorted(meta["side"].unique()):
+        name = str(meta[meta["side"] == side]["instance"].iloc[0])
+        inst = by_name[name]
+        mine = sc[(sc["instance"] == name) & sc["tour"].map(lambda t: bool(t))]
+        ortools = mine[mine["algorithm"].str.startswith("ortools")]
+        pool = ortools if len(ortools) else mine
+        shortest = optimal = None
+        best: tuple[float, Any] | None = None
+        for row in pool.itertuples(index=False):
+            length = tour_length(inst, inst.tour_from_ids(list(row.tour)))
+            if best is None or length < best[0] - 1e-9:
+                best = (length, row)
+        if best is not None:
+            length, row = best
+            sigma = [int(s) for s in row.sigma] if row.score > 0 else []
+            shortest = Plan(list(row.tour), sigma, length, int(row.score),
+                            f"{label(str(row.algorithm))} tour, its own allocation")  # fmt: skip
+        opt: tuple[list[int], list[int], str] | None = None
+        if name in refs.index and refs.loc[name, "status"] == "optimal" and refs.loc[name, "tour"]:
+            opt = (list(refs.loc[name, "tour"]), list(refs.loc[name, "sigma"]), "exact (optimal)")
+        else:
+            top = mine[mine["score"] > 0].sort_values(["score", "energy"], ascending=[False, True])
+            opt = None if not len(top) else (
+                list(top.iloc[0]["tour"]), list(top.iloc[0]["sigma"]),
+                f"best found ({label(str(top.iloc[0]['algorithm']))})",
+            )  # fmt: skip
+        if opt is not None:
+            optimal = Plan(opt[0], [int(s) for s in opt[1]],
+                           tour_length(inst, inst.tour_from_ids(opt[0])), int(sum(opt[1])),
+                           opt[2])  # fmt: skip
+        out[f"{side}x{side}"] = ScenarioPlans(f"{side}x{side}", int(side), name, shortest,
+                                              optimal)  # fmt: skip
+    return out
+
+
+#: The paths table's note on the shortest plan, as ``score`` computes it (:func:`scored_plans`).
+SHORTEST_NOTE = ("Shortest: the shortest tour among the scored files (OR-Tools' when one is "
+                 "there), with its own re-scored allocation (score does not re-optimise plans).")
+
+
 def command(args: argparse.Namespace) -> int:
     from grassland.app import anytime_figures, campaign, figures, sources
     from grassland.app.records import RunRecord
@@ -302,7 +355,12 @@ def command(args: argparse.Namespace) -> int:
     written: list[Path] = []
     if names and refs is not None:
         camp = Campaign(label, frame, instances, refs, names)
+        # the scored plans, not the report's exact re-allocation of the shortest tour
+        camp.__dict__["plans"] = scored_plans(camp.scored, instances, refs)
         tables = build_tables(camp)
+        for t in tables:
+            if t.name == "paths" and t.notes and t.notes[0].startswith("Shortest:"):
+                t.notes[0] = SHORTEST_NOTE
         for t in tables:
             written += write_table(t, args.out_dir / "tables")
         body = "\n".join(to_markdown(t) for t in tables)

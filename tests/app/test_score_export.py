@@ -104,6 +104,53 @@ def test_score_counts_broken_files_and_exits_1(tmp_path, capsys):
                  "--out-dir", str(out)]) == 2  # fmt: skip
 
 
+def _no_exact_allocation(*args, **kwargs):
+    raise AssertionError("score re-optimised a plan (exact_allocation)")
+
+
+def test_score_scores_plans_without_re_allocating_them(tmp_path, monkeypatch):
+    """score re-scores the files' plans; the campaign report's exact re-allocation of the
+    shortest tour (a DP of minutes at N = 200 with a large battery) is not part of it."""
+    from grassland.app.report import plans
+    from grassland.core import allocation
+
+    monkeypatch.setattr(plans, "exact_allocation", _no_exact_allocation)
+    monkeypatch.setattr(allocation, "exact_allocation", _no_exact_allocation)
+    sols = tmp_path / "sols"
+    sols.mkdir()
+    inst = read_instance(N5[0])
+    ids = inst.ids.tolist()
+    plan = {"format": "grassland-solution/1", "instance": inst.name, "algorithm": "mine",
+            "tour": ids, "sigma": [1] * len(ids)}  # fmt: skip
+    (sols / "a.json").write_text(json.dumps(plan))
+    out = tmp_path / "o"
+    argv = ["score", "--instances", str(N5[0]), "--solutions", str(sols), "--out-dir", str(out)]
+    assert main(argv) == 0
+    paths = pd.read_csv(out / "tables" / "paths.csv")
+    shortest = paths[paths["Path"] == "shortest"].iloc[0]
+    assert shortest["restored"] == evaluate(inst, inst.tour_from_ids(ids), np.ones(5)).restored
+    assert shortest["source"] == "mine tour, its own allocation"
+    assert "its own re-scored allocation" in (out / "tables" / "paths.md").read_text()
+
+
+def test_scored_plans_at_200_areas_take_the_files_plans():
+    from grassland.app.score import scored_plans
+    from grassland.core.generator import generate
+    from grassland.core.tours import nearest_neighbour_tour
+
+    inst = generate(1000, 200, 7, "big").replace(battery_capacity=3e9)
+    tour = nearest_neighbour_tour(inst)
+    sigma = np.full(inst.n, 2)
+    ev = evaluate(inst, tour, sigma)
+    row = {"instance": inst.name, "algorithm": "greedy", "tour": inst.tour_to_ids(tour),
+           "sigma": sigma.tolist(), "score": float(ev.restored), "energy": ev.total}  # fmt: skip
+    sc = pd.DataFrame([row])
+    got = scored_plans(sc, [inst], pd.DataFrame(columns=["status", "tour", "sigma"]))
+    (p,) = got.values()
+    assert ev.feasible and p.shortest is not None and p.shortest.restored == ev.restored > 0
+    assert p.optimal is not None and p.optimal.sigma == sigma.tolist()
+
+
 @pytest.fixture(scope="module")
 def store_path(tmp_path_factory):
     out = tmp_path_factory.mktemp("campaign")
