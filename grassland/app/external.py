@@ -59,7 +59,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from grassland.app.algorithms import AlgorithmSpec, PluginError, result_from_dict
+from grassland.app.contracts import PluginError, result_from_dict
+from grassland.app.plugins import AlgorithmSpec
 from grassland.core import budget
 from grassland.core.errors import InputError
 from grassland.core.instance import MAX_FILE_BYTES, Instance, dumps_instance

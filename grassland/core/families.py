@@ -1,9 +1,10 @@
 """Instance families beyond the paper's generator (docs/families.md): seeded and deterministic.
 
-The paper's generator (:mod:`grassland.core.generator`) draws one layout per seed and scales it to
-the six scenarios, puts the base in a corner, gives every area the same capacity, no seed
-capacity, and draws degradations only from the restorable range. Each family here changes one of
-those choices (or the size), so that a method that only does well on the paper's layout shows it.
+The paper's generator (:mod:`grassland.core.generator`, which lists these families' sets) draws one
+layout per seed and scales it to the six scenarios, puts the base in a corner, gives every area the
+same capacity, no seed capacity, and draws degradations only from the restorable range. Each family
+here changes one of those choices (or the size), so that a method that only does well on the
+paper's layout shows it.
 
 Every family instance is a pure function of ``(family, side, n, seed)``:
 
@@ -35,8 +36,8 @@ import numpy as np
 from grassland.core.allocation import greedy_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
-from grassland.core.generator import SCENARIOS, instance_name
 from grassland.core.instance import Area, Instance
+from grassland.core.scenarios import SCENARIOS, instance_name
 from grassland.core.tours import nearest_neighbour_tour
 
 #: Battery pressure per scenario: ``E_max / E_ref`` with ``E_ref`` the energy of the

@@ -6,16 +6,9 @@ import numpy as np
 
 from grassland.core.errors import InputError
 from grassland.core.instance import Area, Instance
+from grassland.core.scenarios import SCENARIOS, instance_name
 
-#: side S -> (capacity c_i, battery E_max), paper section 5.1.1, as fixed in docs/model.md.
-SCENARIOS: dict[int, tuple[int, float]] = {
-    500: (10, 1.36e7),
-    600: (15, 1.815e7),
-    700: (20, 2.27e7),
-    800: (25, 2.725e7),
-    900: (30, 3.18e7),
-    1000: (35, 3.635e7),
-}
+__all__ = ["FAMILY_SETS", "SCENARIOS", "SETS", "generate", "generate_set", "instance_name"]
 
 #: set name -> (sizes N, seeds)
 SETS: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
@@ -57,10 +50,6 @@ SETS.update(
 )
 
 
-def instance_name(set_name: str, side: int, n: int, seed: int) -> str:
-    return f"{set_name}-s{side}-n{n}-i{seed}"
-
-
 def generate(side: int, n: int, seed: int, set_name: str = "custom") -> Instance:
     """One instance: base (0, 0); x, y ~ U(0, S); l ~ U(0.3, 0.8); c_i and E_max from the table."""
     if side not in SCENARIOS:
@@ -90,7 +79,8 @@ def generate_set(set_name: str) -> list[Instance]:
     if set_name not in SETS:
         raise InputError(f"set: expected one of {sorted(SETS)}, got {set_name!r}")
     if set_name in FAMILY_SETS:
-        from grassland.core.families import generate_family  # families import this module
+        # deferred: the families load numba's kernels (the battery rule); the CLI starts without
+        from grassland.core.families import generate_family
 
         return [
             generate_family(set_name, side, n, seed)

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from grassland.app import algorithms, external, runner, sources
+from grassland.app import algorithms, external, references, runner, sources
 from grassland.app.cli import main
 from grassland.app.store import Store
 from grassland.core.errors import InputError
@@ -179,7 +179,7 @@ def test_campaign_name_is_never_dot_dot(tmp_path):
 
 def test_a_reference_under_a_traversal_name_reads_no_file(tmp_path):
     (tmp_path / "results" / "exact").mkdir(parents=True)
-    assert sources._proved_on(tmp_path / "results" / "exact", TRAVERSAL) is None
+    assert references._proved_on(tmp_path / "results" / "exact", TRAVERSAL) is None
 
 
 # --- 2. exec: runs ---------------------------------------------------------------------------

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grassland.app import algorithms, campaign, runner
+from grassland.app import algorithms, campaign, plugins, runner
 from grassland.app.algorithms import AlgorithmSpec, PluginError
 from grassland.app.cli import main
 from grassland.app.store import Store
@@ -120,8 +120,8 @@ EXITS = textwrap.dedent(
 @pytest.fixture(autouse=True)
 def _own_registry(monkeypatch):
     monkeypatch.setattr(algorithms, "REGISTRY", dict(algorithms.REGISTRY))
-    monkeypatch.setattr(algorithms, "_INSPECTED", {})
-    monkeypatch.setattr(algorithms, "_RUN_PROCESS", False)
+    monkeypatch.setattr(plugins, "_INSPECTED", {})
+    monkeypatch.setattr(plugins, "_RUN_PROCESS", False)
     monkeypatch.setattr(solution, "_TRUSTED", True)
 
 
@@ -264,7 +264,7 @@ def test_a_changed_plugin_file_or_command_is_a_new_run(tmp_path, capsys):
     def compare(*algs: str) -> str:  # as from a fresh command line each time
         algorithms.REGISTRY.clear()
         algorithms.REGISTRY.update(registry)
-        algorithms._INSPECTED.clear()
+        plugins._INSPECTED.clear()
         argv = ["compare", "--instances", str(N5[0]), "--runs", "1", "--jobs", "1",
                 "--out-dir", str(res), "--no-progress", "--no-report"]  # fmt: skip
         for a in algs:
