@@ -41,6 +41,7 @@ import numpy as np
 
 from grassland.app import algorithms, runner, validate
 from grassland.app.algorithms import AlgorithmSpec
+from grassland.app.flags import add_run_limits, param_value
 from grassland.app.records import RunRecord
 from grassland.app.store import Store, params_key
 from grassland.app.versions import software_versions
@@ -443,8 +444,6 @@ def parse_params(items: Sequence[str], names: Sequence[str]) -> dict[str, dict[s
             raise InputError(f"--param {text!r}: {alg!r} is not in this campaign")
         if not key:
             raise InputError(f"--param: expected [ALGORITHM:]KEY=VALUE, got {text!r}")
-        from grassland.app.cli import param_value
-
         value = param_value(raw)
         for name in [alg] if alg else names:
             out[name][key.replace("-", "_")] = value
@@ -477,8 +476,6 @@ def add_arguments(c: argparse.ArgumentParser) -> None:
     c.add_argument("--seed", type=int, default=DEFAULT_CAMPAIGN_SEED, help="the campaign seed")
     c.add_argument("--param", action="append", default=[], metavar="[ALG:]KEY=VALUE",
                    help="algorithm parameter, for one algorithm or all; repeatable")
-    from grassland.app.cli import add_run_limits
-
     add_run_limits(c)
     c.add_argument("--max-evaluations", type=int, default=None, metavar="B",
                    help="evaluation budget per run for every heuristic search (the parameter "

@@ -12,19 +12,24 @@ a Python traceback unless ``GRASSLAND_DEBUG=1`` is set.
 from __future__ import annotations
 
 import argparse
-import importlib
-import json
 import os
 import signal
 import sys
 import threading
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any, NoReturn
 
 from grassland.app import algorithms, runner, validate
+from grassland.app.flags import (  # noqa: F401 - param_value, add_run_limits: their old home
+    add_run_limits,
+    add_verbosity,
+    param_value,
+)
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import SCENARIOS, SETS, generate, generate_set
@@ -49,26 +54,6 @@ def _param(text: str) -> tuple[str, Any]:
     return key.replace("-", "_"), param_value(raw)
 
 
-def param_value(raw: str) -> Any:
-    """A ``--param`` value: JSON when it parses (numbers, true/false, null), else the text."""
-    try:
-        return json.loads(raw)
-    except ValueError:  # not JSON (or an integer too long to convert): keep the text
-        return raw
-
-
-def add_run_limits(p: argparse.ArgumentParser) -> None:
-    """``--time-limit``, ``--memory-limit`` and ``--force``, shared by solve and compare."""
-    p.add_argument("--time-limit", type=float, default=None, help="seconds per run")
-    p.add_argument(
-        "--memory-limit", default=None, metavar="SIZE",
-        help="memory one run may claim, e.g. 4G or 512M (default: "
-        f"{100 * validate.DEFAULT_MEMORY_SHARE:.0f} %% of physical memory, shared by the runs "
-        "at once); 'none' for no limit",
-    )  # fmt: skip
-    p.add_argument("--force", action="store_true", help="replace read-only output files")
-
-
 # convenience flags that become algorithm parameters (see docs/heuristics.md)
 _PARAM_FLAGS = {
     "generations": int,
@@ -91,27 +76,21 @@ def _version() -> str:
         return __version__
 
 
-def _add_verbosity(p: argparse.ArgumentParser, default: Any) -> None:
-    """``--quiet`` / ``--verbose``, accepted before and after the subcommand."""
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--quiet", "-q", action="store_true", default=default,
-                   help="print only errors and the final counts (no progress bar)")
-    g.add_argument("--verbose", "-v", action="store_true", default=default,
-                   help="print more: every failed run with its error")  # fmt: skip
-
-
 def _command_of(argv: Sequence[str] | None) -> str | None:
     """The subcommand named on the command line (the first word that is not an option)."""
     words = sys.argv[1:] if argv is None else argv
     return next((w for w in words if not w.startswith("-")), "")
 
 
-def _parser(command: str | None = None) -> argparse.ArgumentParser:
-    """The whole parser; given ``command``, the other top-layer subcommands get their name and
-    help only, so ``--version``, ``--help`` and ``verify`` import none of their modules."""
+def _parser(
+    command: str | None = None, commands: Mapping[str, Command] | None = None
+) -> argparse.ArgumentParser:
+    """The whole parser, with ``commands`` (default :data:`COMMANDS`) beside solve, verify and
+    generate; given ``command``, the other subcommands get their name and help only, so
+    ``--version``, ``--help`` and ``verify`` import none of their modules."""
     p = _Parser(prog="grassland", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"grassland {_version()}")
-    _add_verbosity(p, False)
+    add_verbosity(p, False)
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     s = sub.add_parser("solve", help="run one algorithm on one instance")
@@ -141,26 +120,91 @@ def _parser(command: str | None = None) -> argparse.ArgumentParser:
     g.add_argument("--out-dir", type=Path, default=Path("instances"))
     g.add_argument("--force", action="store_true", help="replace read-only instance files")
 
-    for name, (module, help_text) in _PLUGINS.items():
-        child = sub.add_parser(name, help=help_text)
+    for name, cmd in (COMMANDS if commands is None else commands).items():
+        child = sub.add_parser(name, help=cmd.help)
         if command is None or command == name:
             # only the subcommand asked for is imported: its module may load pandas or a solver
-            importlib.import_module(module).add_arguments(child)
+            cmd.load().add_arguments(child)
     for child in sub.choices.values():
-        _add_verbosity(child, argparse.SUPPRESS)  # SUPPRESS: the top-level value stands
+        add_verbosity(child, argparse.SUPPRESS)  # SUPPRESS: the top-level value stands
     return p
 
 
-# subcommands that live in their own top-layer modules: each has add_arguments(p) and command(args)
-_PLUGINS = {
-    "compare": ("grassland.app.campaign", "run algorithms on an instance set; tables and figures"),
-    "exact-set": ("grassland.app.exact_set", "proven optima for a shipped set (make exact)"),
-    "score": ("grassland.app.score", "gap tables for solution files written by any program"),
-    "export": ("grassland.app.export", "a run store as long-format CSV and IOHprofiler data"),
-    "plot": ("grassland.app.plot", "draw an instance and a plan as a PNG"),
-    "references": ("grassland.app.solu", "check (or write) the .solu lines and reference plans"),
-    "field": ("grassland.field.cli", "plan restoration flights from a GeoJSON map (field plan)"),
+@dataclass(frozen=True)
+class Command:
+    """A subcommand that lives in a module of its own: its help line, and ``load`` returning the
+    module (with ``add_arguments(p)`` and ``command(args)``), called only when it is asked for."""
+
+    help: str
+    load: Callable[[], ModuleType]
+
+
+# Each loader imports its command's module when that command is asked for: the modules load
+# pandas, numba or a solver, and --help, --version and verify start without them.
+def _compare() -> ModuleType:
+    from grassland.app import campaign  # heavy: pandas, numba (see above)
+
+    return campaign
+
+
+def _exact_set() -> ModuleType:
+    from grassland.app import exact_set  # heavy: the exact solver on use (see above)
+
+    return exact_set
+
+
+def _score() -> ModuleType:
+    from grassland.app import score  # heavy: the reports, pandas (see above)
+
+    return score
+
+
+def _export() -> ModuleType:
+    from grassland.app import export  # heavy: pandas on use (see above)
+
+    return export
+
+
+def _plot() -> ModuleType:
+    from grassland.app import plot  # heavy: matplotlib on use (see above)
+
+    return plot
+
+
+def _references() -> ModuleType:
+    from grassland.app import solu  # heavy: pandas on use (see above)
+
+    return solu
+
+
+#: The application's subcommands beside solve, verify and generate. The ``grassland`` command
+#: adds the field's (:mod:`grassland.cli`, one layer up).
+APP_COMMANDS: dict[str, Command] = {
+    "compare": Command("run algorithms on an instance set; tables and figures", _compare),
+    "exact-set": Command("proven optima for a shipped set (make exact)", _exact_set),
+    "score": Command("gap tables for solution files written by any program", _score),
+    "export": Command("a run store as long-format CSV and IOHprofiler data", _export),
+    "plot": Command("draw an instance and a plan as a PNG", _plot),
+    "references": Command("check (or write) the .solu lines and reference plans", _references),
 }
+
+
+#: The help line of the field's command (its parser is :mod:`grassland.field.cli`).
+FIELD_HELP = "plan restoration flights from a GeoJSON map (field plan)"
+
+
+def _field_by_name() -> ModuleType:
+    # Transitional: ``grassland.app.cli.main`` is still the installed console script's entry
+    # and the field tests' until both name grassland.cli:main, which imports the field's
+    # parser directly. The app layer may not import the field layer, so here it is by name.
+    import importlib
+
+    return importlib.import_module("grassland.field.cli")
+
+
+#: What ``main`` offers when it is given no ``commands``: the application's and, until the
+#: entry point is ``grassland.cli:main``, the field's.
+COMMANDS: dict[str, Command] = {**APP_COMMANDS, "field": Command(FIELD_HELP, _field_by_name)}
 
 
 def solve_params(args: argparse.Namespace) -> dict[str, Any]:
@@ -270,7 +314,11 @@ def _on_sigterm(signum: int, frame: object) -> None:
     raise Terminated
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(
+    argv: Sequence[str] | None = None, commands: Mapping[str, Command] | None = None
+) -> int:
+    """The ``grassland`` command: solve, verify, generate and ``commands`` (default
+    :data:`COMMANDS`); returns the exit status."""
     if (
         argv is None  # the console script (a test calling main keeps its own handlers)
         and threading.current_thread() is threading.main_thread()
@@ -282,7 +330,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     # the command's start: the process's for the console script, this call's otherwise
     started = None if argv is None else time.perf_counter()
     try:
-        args = _parser(_command_of(argv)).parse_args(argv)
+        table = COMMANDS if commands is None else commands
+        args = _parser(_command_of(argv), table).parse_args(argv)
         args.started = started
         with allow_replacing_readonly(bool(getattr(args, "force", False))):
             handler = {"solve": _solve, "verify": _verify, "generate": _generate}
@@ -292,7 +341,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 _leave_now(_solve(args))
             if args.command in handler:
                 return handler[args.command](args)
-            return int(importlib.import_module(_PLUGINS[args.command][0]).command(args))
+            return int(table[args.command].load().command(args))
     except InputError as exc:
         print(f"grassland: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2

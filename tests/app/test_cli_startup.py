@@ -18,7 +18,7 @@ HEAVY = ("numba", "pandas", "pyomo", "highspy", "ortools", "cvxpy", "scipy", "ma
 
 PROBE = """
 import contextlib, io, json, sys
-from grassland.app.cli import main
+from grassland.cli import main
 out = io.StringIO()
 with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
     status = main(json.loads(sys.argv[1]))
@@ -73,3 +73,13 @@ def test_the_top_level_package_is_lazy() -> None:
                           timeout=120)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "evaluate" in proc.stdout and "Instance" in proc.stdout
+
+
+def test_the_grassland_command_composes_the_field_parser_without_a_name_lookup() -> None:
+    """``grassland.cli`` imports the field's parser itself (the app layer cannot)."""
+    import grassland.cli
+    import grassland.field.cli
+    from grassland.app import cli as app_cli
+
+    assert grassland.cli.COMMANDS["field"].load() is grassland.field.cli
+    assert set(grassland.cli.COMMANDS) == {*app_cli.APP_COMMANDS, "field"}
