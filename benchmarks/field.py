@@ -10,7 +10,9 @@ Families (:func:`grassland.field.synthetic.random_site`):
 - ``compact``: 5-10 patches 80-900 m from the base, radius 12-45 m;
 - ``wide``: 8-12 patches 100-1500 m away, radius 10-60 m;
 - ``large``: 15-30 patches 100-1200 m away, radius 15-50 m;
-- ``huge``: 50-200 patches 100-1500 m away, radius 8-20 m (issue 27; not run by default).
+- ``huge``: 50-200 patches 100-1500 m away, radius 8-20 m (issue 27; not run by default);
+- ``p50``, ``p100``, ``p200``: as ``huge`` with exactly 50, 100, 200 patches (``make bench``
+  runs them into ``large/``).
 
 The search is :mod:`grassland.heuristics.multitrip` (core only); ``--plain`` runs it on the core
 instance of each site (``InstanceSites``, no GIS), the default through the field model.
@@ -42,6 +44,10 @@ FAMILIES: dict[str, Family] = {
     "large": (30_000, (15, 31), (100.0, 1200.0), (15.0, 50.0)),
     # issue 27: large sites, 50-200 small patches (8-20 m) up to 1.5 km out
     "huge": (40_000, (50, 201), (100.0, 1500.0), (8.0, 20.0)),
+    # the same kind of site at exactly 50, 100 and 200 patches (the issue's timing and gap table)
+    "p50": (50_000, (50, 51), (100.0, 1500.0), (8.0, 20.0)),
+    "p100": (51_000, (100, 101), (100.0, 1500.0), (8.0, 20.0)),
+    "p200": (52_000, (200, 201), (100.0, 1500.0), (8.0, 20.0)),
 }
 #: Families run by default (``--families`` to choose); ``huge`` takes minutes per site.
 DEFAULT_FAMILIES = ("compact", "wide", "large")
@@ -89,10 +95,10 @@ def run_one(family: str, k: int, algorithm: str, plain: bool = False) -> dict[st
         r = algorithms.run(algorithm, inst, seed=seed, time_limit=tl)
         return r.tour, r.sigma
 
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     res = plan_until_done(model, solver, algorithm)
-    seconds = time.perf_counter() - start
-    energy = 0.0
+    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
+    energy = flight = radial = 0.0
     for trip in res.trips:
         members = sorted(trip.members)
         inst = model.instance(members, [model.capacity(i) for i in members], "bench")
@@ -100,6 +106,10 @@ def run_one(family: str, k: int, algorithm: str, plain: bool = False) -> dict[st
         ev = evaluate(inst, tour, np.array(trip.sigma, dtype=np.int64))
         assert ev.feasible, ev.violations
         energy += ev.total
+        flight += ev.flight
+        # what the energy bound charges a trip for its flight: straight out to its farthest
+        # area and back at the empty mass
+        radial += inst.k * 2.0 * float(inst.dist[0, 1:].max()) * inst.mass**1.5
     circles = sum(model.capacity(i) for i in model.restorable)
     assert sum(t.restored for t in res.trips) == circles
     return {
@@ -114,7 +124,12 @@ def run_one(family: str, k: int, algorithm: str, plain: bool = False) -> dict[st
         "trips": len(res.trips),
         "gap": len(res.trips) - res.bound.trips,
         "energy_MJ": round(energy / 1e6, 6),
+        # mean share of the usable battery the trips use, and their flight energy over the
+        # bound's radial charge (how much lateral flight and carried seed the bound cannot see)
+        "battery_used": round(energy / (len(res.trips) * model.battery), 4),
+        "flight_over_radial": round(flight / radial, 4),
         "runtime_s": round(seconds, 3),
+        "cpu_s": round(cpu, 3),
     }
 
 
@@ -126,17 +141,20 @@ def _solve(algorithms: Any, algorithm: str, inst: Instance, seed: int, tl: float
 def summary(rows: list[dict[str, Any]]) -> str:
     out = io.StringIO()
     out.write(
-        "| family | sites | trips = bound | bound + 1 | bound + 2 or more | median s | max s |\n"
+        "| family | sites | trips = bound | bound + 1 | bound + 2 or more | trips - bound "
+        "(sites) | median s | max s |\n"
     )
-    out.write("|---|---|---|---|---|---|---|\n")
+    out.write("|---|---|---|---|---|---|---|---|\n")
     for family in FAMILIES:
         fam = [r for r in rows if r["family"] == family]
         if not fam:
             continue
         gaps = Counter(min(r["gap"], 2) for r in fam)
+        dist = Counter(r["gap"] for r in fam)
+        spread = ", ".join(f"{g}: {dist[g]}" for g in sorted(dist))
         secs = [r["runtime_s"] for r in fam]
         out.write(
-            f"| {family} | {len(fam)} | {gaps[0]} | {gaps[1]} | {gaps[2]} | "
+            f"| {family} | {len(fam)} | {gaps[0]} | {gaps[1]} | {gaps[2]} | {spread} | "
             f"{np.median(secs):.1f} | {max(secs):.1f} |\n"
         )
     return out.getvalue()
@@ -150,6 +168,9 @@ def run(out_dir: Path, quick: bool = False) -> None:
     main(["--out-dir", str(out_dir), "--sites", sites])
     plain = out_dir / "plain"
     main(["--out-dir", str(plain), "--sites", sites, "--plain"])
+    # issue 27: sites of exactly 50, 100 and 200 patches
+    main(["--out-dir", str(out_dir / "large"), "--sites", "2" if quick else "5",
+          "--families", "p50,p100,p200"])  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:

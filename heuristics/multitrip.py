@@ -33,10 +33,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Protocol
 
+import numba
 import numpy as np
 
 from grassland.core import budget
-from grassland.core.allocation import greedy_allocation
+from grassland.core.allocation import InstanceArrays, greedy_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import Evaluation, evaluate
 from grassland.core.instance import Instance
@@ -249,6 +250,10 @@ def trip_lower_bound(model: FieldModel, remaining: np.ndarray | None = None) -> 
       least ``d_i``. Relaxing circles to divisible work, the fewest such trips is found greedily:
       areas farthest first, a new trip opened at the level of the farthest area still unserved
       (the most room it can have) and filled before the next is opened. That count is the bound.
+    - Spread (issue 27): a trip's room is also capped by :func:`_anchor_work`, the most work a
+      trip whose farthest area is ``p`` can do once the triangle through the base, ``p`` and
+      each other area it serves is paid for; a trip reaching a level gets the best cap of any
+      anchor at least that far. The cap never exceeds the radial room, so the count only grows.
     """
     idx = list(model.restorable)
     rem = (
@@ -263,7 +268,10 @@ def trip_lower_bound(model: FieldModel, remaining: np.ndarray | None = None) -> 
     f = inst.k * 2.0 * d0 * inst.mass**1.5
     trips, room = 0, 0.0
     tol = 1e-9 * inst.battery_capacity
-    for a in np.argsort(-d0, kind="stable"):
+    order = np.argsort(-d0, kind="stable")
+    # the most work a trip reaching the level of order[j] can do: the best anchor at least as far
+    best_work = np.maximum.accumulate(_anchor_work(inst, d0, work)[order])
+    for j, a in enumerate(order):
         left = float(work[a])
         capacity = inst.battery_capacity - float(f[a])
         if capacity <= 0:
@@ -271,6 +279,7 @@ def trip_lower_bound(model: FieldModel, remaining: np.ndarray | None = None) -> 
                 f"area {inst.ids[a]} is out of reach: the round trip alone needs more than the "
                 "usable battery"
             )
+        capacity = min(capacity, float(best_work[j]))
         while left > tol:
             if room <= tol:
                 trips += 1
@@ -282,6 +291,29 @@ def trip_lower_bound(model: FieldModel, remaining: np.ndarray | None = None) -> 
     if inst.seed_capacity is not None:
         by_seed = math.ceil(float((rem * inst.q).sum()) / inst.seed_capacity - 1e-9)
     return LowerBound(by_energy=trips, by_seed=by_seed)
+
+
+def _anchor_work(inst: Instance, d0: np.ndarray, work: np.ndarray) -> np.ndarray:
+    """The most work one trip whose farthest area is ``p`` can do, for every ``p``.
+
+    Every other area ``v`` of the trip lies no farther (``d_v <= d_p``), and a closed tour
+    through the base, ``p`` and ``v`` is at least the triangle's perimeter
+    ``s(p, v) = d_p + d_v + |p v|``. So a trip whose areas all have ``s(p, v) <= s`` has at
+    most ``E_max - k M^1.5 s`` left for work, and no more work than those areas hold: the trip
+    does at most ``max_s min(work within s, E_max - k M^1.5 s)`` (at ``s = 2 d_p`` the energy
+    term is the radial bound's own room).
+    """
+    n = d0.size
+    out = np.zeros(n)
+    per_metre = inst.k * inst.mass**1.5
+    for p in range(n):
+        near = np.flatnonzero(d0 <= d0[p])
+        s = d0[p] + d0[near] + inst.dist[p + 1, near + 1]
+        by = np.argsort(s, kind="stable")
+        held = np.cumsum(work[near][by])
+        room = inst.battery_capacity - per_metre * s[by]
+        out[p] = max(0.0, float(np.minimum(held, room).max()))
+    return out
 
 
 # --- planning -------------------------------------------------------------------------------
@@ -657,6 +689,71 @@ class MultiTripResult:
 RESTARTS = 16
 
 
+def _pilot_plan(
+    model: FieldModel,
+    solver: Solver,
+    algorithm: str,
+    seed: int,
+    time_limit: float | None,
+    restarts: int,
+    bound: LowerBound,
+    sc: _Scorer,
+) -> list[Trip]:
+    """Steps 1-3 of the pilot method (rollouts, restarts, reduction, group rebuilds): a trip
+    better than the packing on some small sites, far too slow on large ones."""
+    remaining = np.zeros(model.size, dtype=np.int64)
+    for i in model.restorable:
+        remaining[i] = model.capacity(i)
+    distance = sc.priority.copy()
+    rng = np.random.default_rng(seed)
+    best: tuple[tuple[int, float], list[Trip]] | None = None
+    for r in range(restarts + 1):
+        if r > 0 and _late():
+            break
+        sc.priority = distance if r == 0 else distance * rng.uniform(0.7, 1.3, distance.size)
+        trips = _sequence(model, remaining, sc, solver if r == 0 else None, algorithm, seed,
+                          time_limit)  # fmt: skip
+        if len(trips) > bound.trips:
+            trips = reduce_trips(trips, model)
+        key = (len(trips), sum(sc.evaluate(t.members, t.sigma).total for t in trips))
+        if best is None or key < best[0]:
+            best = (key, trips)
+        if len(best[1]) == bound.trips:
+            break
+    assert best is not None
+    sc.priority = distance
+    trips = best[1]
+    if len(trips) > bound.trips and not _late():
+        trips = rebuild_groups(trips, model, sc)
+    return [t if _late() else polish_order(t, model, sc) for t in trips]
+
+
+#: Sites of at most this many restorable areas also run the pilot method (:func:`_pilot_plan`)
+#: and keep it when it flies fewer trips (or as many with less energy) than the packing.
+PILOT_MAX_AREAS = 30
+
+
+def _by_solver(
+    trip: Trip, model: FieldModel, solver: Solver, algorithm: str, seed: int,
+    time_limit: float | None, sc: _Scorer,
+) -> Trip:  # fmt: skip
+    """The registry algorithm on the trip's own instance (capacities = the trip's sigma): its
+    plan replaces the trip's order when it sows every circle of the trip with less energy."""
+    members = sorted(trip.members)
+    caps = dict(zip(trip.members, trip.sigma, strict=True))
+    inst = model.instance(members, [caps[i] for i in members], "trip")
+    tour, sigma = solver(inst, seed, time_limit)
+    if tour is None or sigma is None:
+        return trip
+    ev = evaluate(inst, tour, sigma)
+    if not ev.feasible or ev.restored < trip.restored:
+        return trip
+    if ev.total >= sc.evaluate(trip.members, trip.sigma).total - 1e-9 * ev.total:
+        return trip
+    order = tuple(members[int(a)] for a in tour)
+    return Trip(order, tuple(int(x) for x in sigma), algorithm)
+
+
 def plan_until_done(
     model: FieldModel,
     solver: Solver,
@@ -668,10 +765,11 @@ def plan_until_done(
 ) -> MultiTripResult:
     """Trips until every restorable area reaches its capacity (see the module docstring).
 
-    The first construction uses the registry algorithm for its trips. While the plan is above
-    the lower bound, up to ``restarts`` more constructions run with the "farthest" order of the
-    areas perturbed (each distance times a factor drawn in [0.7, 1.3] from ``seed``); the plan of
-    fewest trips, then least energy, is kept.
+    The packing (:func:`_pack`: sweep-and-split and grown constructions, reduction, rebuilds of
+    neighbouring trips) plans the whole site; on sites of at most :data:`PILOT_MAX_AREAS` areas
+    the pilot method (with ``restarts`` perturbed restarts) runs too and the better plan is kept;
+    then the registry algorithm re-orders each trip where it saves energy. Every trip is
+    re-scored by the core evaluator.
     """
     start = time.perf_counter()
     d = budget.deadline()
@@ -679,40 +777,487 @@ def plan_until_done(
         _START.get(d)  # the plan's time starts now
     check_reachable(model)
     bound = trip_lower_bound(model)
-    remaining = np.zeros(model.size, dtype=np.int64)
-    for i in model.restorable:
-        remaining[i] = model.capacity(i)
-    sc = _Scorer(model)
-    distance = sc.priority.copy()
-    rng = np.random.default_rng(seed)
-    best: tuple[tuple[int, float], list[Trip]] | None = None
-    built = 0
     if progress is not None:
         progress(f"planning every trip: at least {bound.trips} (lower bound)")
-    for r in range(restarts + 1):
-        if r > 0 and _late():
-            break
-        sc.priority = distance if r == 0 else distance * rng.uniform(0.7, 1.3, distance.size)
-        trips = _sequence(model, remaining, sc, solver if r == 0 else None, algorithm, seed,
-                          time_limit, progress if r == 0 else None)  # fmt: skip
-        if r == 0:
-            built = len(trips)
-        if len(trips) > bound.trips:
-            trips = reduce_trips(trips, model)
-        key = (len(trips), sum(sc.evaluate(t.members, t.sigma).total for t in trips))
-        if best is None or key < best[0]:
-            best = (key, trips)
-        if progress is not None and r == 0:
-            progress(f"first plan: {len(trips)} trips; improving")
-        if len(best[1]) == bound.trips:
-            break
-    assert best is not None
-    sc.priority = distance
-    trips = best[1]
-    if len(trips) > bound.trips and not _late():
-        trips = rebuild_groups(trips, model, sc)
-    trips = [t if _late() else polish_order(t, model, sc) for t in trips]
+    sc = _Scorer(model)
+    packed, eng, built = _pack(model, bound.trips, seed, progress)
+    trips = [
+        Trip(tuple(eng.idx[int(a)] for a in o), tuple(int(x) for x in s), "packing")
+        for o, s in packed
+    ]
+
+    def key(plan: list[Trip]) -> tuple[int, float]:
+        return len(plan), sum(sc.evaluate(t.members, t.sigma).total for t in plan)
+
+    if len(model.restorable) <= PILOT_MAX_AREAS and len(trips) > bound.trips and not _late():
+        pilot = _pilot_plan(model, solver, algorithm, seed, time_limit, restarts, bound, sc)
+        if key(pilot) < key(trips):
+            trips = pilot
+    if len(model.restorable) <= PILOT_MAX_AREAS:  # on large sites it never saved energy
+        trips = [
+            t if _late() or t.source != "packing"
+            else _by_solver(t, model, solver, algorithm, seed + k, time_limit, sc)
+            for k, t in enumerate(trips)
+        ]  # fmt: skip
+    for t in trips:  # the one evaluator has the last word
+        ev = sc.evaluate(t.members, t.sigma)
+        if not ev.feasible:  # pragma: no cover - the engine works inside the exact battery
+            raise AssertionError(f"internal error: a planned trip is infeasible: {ev.violations}")
+    if progress is not None:
+        progress(f"plan: {len(trips)} trips (lower bound {bound.trips})")
     return MultiTripResult(tuple(trips), bound, built, time.perf_counter() - start)
+
+
+# --- the packing engine: numba kernels of the whole multi-trip plan (issue 27) ---------------
+#
+# Large sites (hundreds of areas) cannot afford a core ``Instance`` per candidate trip. The
+# engine works on the full instance's arrays (:class:`~grassland.core.allocation.InstanceArrays`
+# of every restorable area, the battery and the hopper exactly, without the evaluator's 1e-9
+# tolerance, so every plan it accepts passes the evaluator), and scores a trip with
+# :func:`_trip_energy`, the evaluator's formula. Areas are "compact" indices 0 .. R - 1 (the
+# restorable areas in site order); a trip is ``order`` (compact indices) and ``sig`` aligned.
+
+
+@numba.njit(cache=True)
+def _trip_energy(
+    arr: InstanceArrays, order: np.ndarray, sig: np.ndarray, n: int
+) -> tuple[float, float]:
+    """(energy, take-off seed) of the first ``n`` stops of ``order`` with ``sig``: the formula of
+    :func:`grassland.core.evaluator.evaluate` (load falls at each stop, the leg home is empty)."""
+    load = 0.0
+    for t in range(n):
+        load += arr.q[order[t]] * sig[t]
+    takeoff = load
+    e = 0.0
+    prev = 0
+    for t in range(n):
+        a = order[t]
+        w = arr.mass + load
+        e += arr.u[a] * sig[t] + arr.k * arr.dist[prev, a + 1] * w * np.sqrt(w)
+        load -= arr.q[a] * sig[t]
+        prev = a + 1
+    m = arr.mass
+    return e + arr.k * arr.dist[prev, 0] * m * np.sqrt(m), takeoff
+
+
+@numba.njit(cache=True)
+def _fits(arr: InstanceArrays, order: np.ndarray, sig: np.ndarray, n: int) -> bool:
+    e, load = _trip_energy(arr, order, sig, n)
+    return e <= arr.limit and load <= arr.seed_cap
+
+
+@numba.njit(cache=True)
+def _inserted(order: np.ndarray, sig: np.ndarray, n: int, pos: int, a: int, x: int,
+              to: np.ndarray, ts: np.ndarray) -> None:  # fmt: skip
+    """``to``, ``ts`` = the trip with area ``a`` (``x`` circles) inserted before stop ``pos``."""
+    for t in range(pos):
+        to[t] = order[t]
+        ts[t] = sig[t]
+    to[pos] = a
+    ts[pos] = x
+    for t in range(pos, n):
+        to[t + 1] = order[t]
+        ts[t + 1] = sig[t]
+
+
+@numba.njit(cache=True)
+def _improve_order(arr: InstanceArrays, order: np.ndarray, sig: np.ndarray, n: int) -> float:
+    """Least-energy visiting order by 2-opt (segment reversal) and relocation of one stop, first
+    improvement, sigma fixed; the trip is changed in place. Returns its energy."""
+    best, _ = _trip_energy(arr, order, sig, n)
+    to = np.empty(n, dtype=np.int64)
+    ts = np.empty(n, dtype=np.int64)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                for move in range(2):
+                    for t in range(n):
+                        to[t] = order[t]
+                        ts[t] = sig[t]
+                    if move == 0:  # reverse i..j
+                        for t in range(j - i + 1):
+                            to[i + t] = order[j - t]
+                            ts[i + t] = sig[j - t]
+                    else:  # stop i moved to after stop j
+                        for t in range(i, j):
+                            to[t] = order[t + 1]
+                            ts[t] = sig[t + 1]
+                        to[j] = order[i]
+                        ts[j] = sig[i]
+                    e, _ = _trip_energy(arr, to, ts, n)
+                    if e < best - 1e-9 * abs(best):
+                        best = e
+                        for t in range(n):
+                            order[t] = to[t]
+                            sig[t] = ts[t]
+                        improved = True
+    return best
+
+
+@numba.njit(cache=True)
+def _add(arr: InstanceArrays, order: np.ndarray, sig: np.ndarray, n: int, a: int, r: int,
+         to: np.ndarray, ts: np.ndarray) -> int:  # fmt: skip
+    """Insert area ``a`` into the trip where it costs least: all ``r`` circles if they fit, else
+    the most that fit (bisection on the count). Returns the circles added (0: not even one);
+    the trip (``order``, ``sig``, now ``n + 1`` stops) is changed only when it is not 0."""
+    best_pos, best_e = -1, np.inf
+    for pos in range(n + 1):
+        _inserted(order, sig, n, pos, a, r, to, ts)
+        e, load = _trip_energy(arr, to, ts, n + 1)
+        if e <= arr.limit and load <= arr.seed_cap and e < best_e:
+            best_pos, best_e = pos, e
+    x = r
+    if best_pos < 0:  # not all of it: the most circles at the position cheapest for one
+        for pos in range(n + 1):
+            _inserted(order, sig, n, pos, a, 1, to, ts)
+            e, load = _trip_energy(arr, to, ts, n + 1)
+            if e <= arr.limit and load <= arr.seed_cap and e < best_e:
+                best_pos, best_e = pos, e
+        if best_pos < 0:
+            return 0
+        lo, hi = 1, r - 1
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            _inserted(order, sig, n, best_pos, a, mid, to, ts)
+            if _fits(arr, to, ts, n + 1):
+                lo = mid
+            else:
+                hi = mid - 1
+        x = lo
+    _inserted(order, sig, n, best_pos, a, x, to, ts)
+    for t in range(n + 1):
+        order[t] = to[t]
+        sig[t] = ts[t]
+    return x
+
+
+@numba.njit(cache=True)
+def _build(arr: InstanceArrays, rem0: np.ndarray, mode: int, seq: np.ndarray, prio: np.ndarray,
+           out_m: np.ndarray, out_s: np.ndarray, starts: np.ndarray) -> int:  # fmt: skip
+    """Trips until ``rem0`` is sown; returns their count (-1: an area one trip cannot reach).
+
+    ``mode`` 0 (*sweep and split*): the areas in the order ``seq`` (e.g. by bearing from the base),
+    each trip takes the next areas while they fit, the last one possibly in part (its rest opens
+    the next trip). ``mode`` 1 (*grow*): each trip starts at the open area of highest ``prio`` and
+    adds, cheapest distance detour first, the open areas that still fit (the last in part). In
+    both, an area joins where it costs least energy, and before a trip is closed its order is
+    improved once and the join retried. Trip ``t`` is ``out_m[starts[t]:starts[t + 1]]`` with
+    sigma ``out_s[...]``.
+    """
+    r_n = rem0.shape[0]
+    rem = rem0.copy()
+    left = 0
+    for i in range(r_n):
+        left += rem[i]
+    order = np.empty(r_n + 1, dtype=np.int64)
+    sig = np.empty(r_n + 1, dtype=np.int64)
+    to = np.empty(r_n + 2, dtype=np.int64)
+    ts = np.empty(r_n + 2, dtype=np.int64)
+    in_trip = np.zeros(r_n, dtype=np.bool_)
+    trips = 0
+    w = 0
+    starts[0] = 0
+    p = 0  # mode 0: the position in seq
+    while left > 0:
+        n = 0
+        polished = False
+        while True:  # grow one trip
+            a = -1
+            if mode == 0:
+                while p < seq.shape[0] and rem[seq[p]] == 0:
+                    p += 1
+                if p < seq.shape[0]:
+                    a = seq[p]
+            elif n == 0:
+                best = -np.inf
+                for i in range(r_n):
+                    if rem[i] > 0 and prio[i] > best:
+                        best, a = prio[i], i
+            else:
+                best = np.inf
+                for i in range(r_n):
+                    if rem[i] == 0 or in_trip[i]:
+                        continue
+                    dmin = np.inf
+                    prev = 0
+                    for t in range(n + 1):
+                        nxt = 0 if t == n else order[t] + 1
+                        dd = arr.dist[prev, i + 1] + arr.dist[i + 1, nxt] - arr.dist[prev, nxt]
+                        if dd < dmin:
+                            dmin = dd
+                        prev = nxt
+                    if dmin < best:
+                        best, a = dmin, i
+            if a < 0:
+                break
+            x = _add(arr, order, sig, n, a, rem[a], to, ts)
+            if x == 0 and n > 0 and not polished:
+                _improve_order(arr, order, sig, n)
+                polished = True
+                x = _add(arr, order, sig, n, a, rem[a], to, ts)
+            if x == 0:
+                if n == 0:
+                    return -1
+                break
+            n += 1
+            in_trip[a] = True
+            full = x == rem[a]
+            rem[a] -= x
+            left -= x
+            if not full:
+                break
+        _improve_order(arr, order, sig, n)
+        for t in range(n):
+            out_m[w] = order[t]
+            out_s[w] = sig[t]
+            in_trip[order[t]] = False
+            w += 1
+        trips += 1
+        starts[trips] = w
+    return trips
+
+
+Packed = list[tuple[np.ndarray, np.ndarray]]  # trips as (order, sigma), compact area indices
+
+
+class _Engine:
+    """The arrays of every restorable area of a site, and the constructions and moves on them."""
+
+    def __init__(self, model: FieldModel) -> None:
+        self.idx = tuple(int(i) for i in model.restorable)
+        caps = [model.capacity(i) for i in self.idx]
+        inst = model.instance(list(self.idx), caps, "packing")
+        self.arr = InstanceArrays(
+            np.ascontiguousarray(inst.q, dtype=float),
+            np.ascontiguousarray(inst.unit_energy, dtype=float),
+            np.ascontiguousarray(inst.cap, dtype=np.int64),
+            np.ascontiguousarray(inst.dist, dtype=float),
+            float(inst.mass),
+            float(inst.k),
+            float(inst.battery_capacity),  # exact: the evaluator allows 1e-9 more
+            math.inf if inst.seed_capacity is None else float(inst.seed_capacity),
+        )
+        xy = np.array([model.centre(i) for i in self.idx], dtype=float).reshape(-1, 2)
+        self.bearing = np.arctan2(xy[:, 1], xy[:, 0])
+        self.radius = np.ascontiguousarray(inst.dist[0, 1:])
+        self.cap = np.array(caps, dtype=np.int64)
+        self.builds = 0  # kernel calls, for the statistics
+
+    def build(self, rem: np.ndarray, mode: int, seq: np.ndarray | None = None,
+              prio: np.ndarray | None = None) -> Packed:  # fmt: skip
+        """:func:`_build` on the circles ``rem`` (compact indices)."""
+        r = self.cap.size
+        size = r + int(rem.sum()) + 1
+        out_m = np.empty(size, dtype=np.int64)
+        out_s = np.empty(size, dtype=np.int64)
+        starts = np.empty(size + 1, dtype=np.int64)
+        seq_ = np.zeros(0, dtype=np.int64) if seq is None else np.ascontiguousarray(seq, np.int64)
+        prio_ = self.radius if prio is None else np.ascontiguousarray(prio, dtype=float)
+        trips = _build(self.arr, np.ascontiguousarray(rem, dtype=np.int64), mode, seq_, prio_,
+                       out_m, out_s, starts)  # fmt: skip
+        self.builds += 1
+        if trips < 0:
+            raise InputError("no feasible trip found")  # unreachable after check_reachable
+        return [
+            (out_m[starts[t] : starts[t + 1]].copy(), out_s[starts[t] : starts[t + 1]].copy())
+            for t in range(trips)
+        ]
+
+    def energy(self, trip: tuple[np.ndarray, np.ndarray]) -> float:
+        return float(_trip_energy(self.arr, trip[0], trip[1], trip[0].size)[0])
+
+    def fits(self, order: np.ndarray, sig: np.ndarray) -> bool:
+        return bool(_fits(self.arr, order, sig, order.size))
+
+    def key(self, plan: Packed) -> tuple[int, float]:
+        """Fewest trips, then least energy."""
+        return len(plan), sum(self.energy(t) for t in plan)
+
+    def potential(self, plan: Packed) -> tuple[int, float]:
+        """Fewest trips, then least energy minus ``SLACK_WEIGHT`` times the sum of the squared
+        spare energies over the battery: of two plans of equal energy, the one whose spare
+        energy sits in fewer trips is preferred, as it is nearer to emptying one."""
+        e = np.array([self.energy(t) for t in plan])
+        spare = self.arr.limit - e
+        return len(plan), float(e.sum() - SLACK_WEIGHT * (spare**2).sum() / self.arr.limit)
+
+    def sweeps(self, rem: np.ndarray, rng: np.random.Generator, count: int) -> list[Packed]:
+        """Sweep-and-split plans: the open areas by bearing from the base, ``count`` starting
+        bearings (evenly spread, the first at the widest gap between two areas), both ways."""
+        open_ = np.flatnonzero(rem > 0)
+        seq = open_[np.argsort(self.bearing[open_], kind="stable")]
+        if seq.size == 0:
+            return []
+        ang = self.bearing[seq]
+        gaps = np.diff(np.concatenate((ang, [ang[0] + 2 * math.pi])))
+        first = (int(np.argmax(gaps)) + 1) % seq.size
+        shifts = {first} | {
+            (first + int(s)) % seq.size
+            for s in np.linspace(0, seq.size, num=min(count, seq.size), endpoint=False)
+        }
+        out = []
+        for s in sorted(shifts):
+            rolled = np.roll(seq, -s)
+            out.append(self.build(rem, 0, seq=rolled))
+            out.append(self.build(rem, 0, seq=rolled[::-1].copy()))
+        return out
+
+    def grows(self, rem: np.ndarray, rng: np.random.Generator, count: int) -> list[Packed]:
+        """Grown plans: farthest open area first (then ``count - 1`` with the distances each
+        times a factor drawn in [0.7, 1.3])."""
+        out = [self.build(rem, 1)]
+        for _ in range(count - 1):
+            out.append(
+                self.build(rem, 1, prio=self.radius * rng.uniform(0.7, 1.3, self.radius.size))
+            )
+        return out
+
+    def absorb(self, plan: Packed, victim: int) -> Packed | None:
+        """Every circle of ``plan[victim]`` moved into the other trips, or None."""
+        others = [(o.copy(), s.copy()) for k, (o, s) in enumerate(plan) if k != victim]
+        for a, units in zip(*plan[victim], strict=True):
+            a, left = int(a), int(units)
+            # trips already visiting the area, as many circles each as fit
+            for o, s in others:
+                if left == 0:
+                    break
+                hit = np.flatnonzero(o == a)
+                if hit.size == 0:
+                    continue
+                p = int(hit[0])
+                lo, hi = 0, left
+                while lo < hi:
+                    mid = (lo + hi + 1) // 2
+                    s[p] += mid
+                    ok = self.fits(o, s)
+                    s[p] -= mid
+                    if ok:
+                        lo = mid
+                    else:
+                        hi = mid - 1
+                s[p] += lo
+                left -= lo
+            # then the area inserted where the most circles fit (least energy on ties)
+            while left > 0:
+                best: tuple[int, float, int, np.ndarray, np.ndarray] | None = None
+                for k, (o, s) in enumerate(others):
+                    if (o == a).any():
+                        continue
+                    o2 = np.empty(o.size + 1, dtype=np.int64)
+                    s2 = np.empty(o.size + 1, dtype=np.int64)
+                    o2[: o.size], s2[: o.size] = o, s
+                    to = np.empty(o.size + 2, dtype=np.int64)
+                    ts = np.empty(o.size + 2, dtype=np.int64)
+                    x = int(_add(self.arr, o2, s2, o.size, a, left, to, ts))
+                    if x == 0:
+                        continue
+                    e = self.energy((o2, s2))
+                    if best is None or (x, -e) > (best[0], -best[1]):
+                        best = (x, e, k, o2, s2)
+                if best is None:
+                    return None
+                x, _, k, o2, s2 = best
+                _improve_order(self.arr, o2, s2, o2.size)
+                others[k] = (o2, s2)
+                left -= x
+        return others
+
+    def reduce(self, plan: Packed, floor: int) -> Packed:
+        """Drop trips whose circles fit into the others, fewest circles first, down to ``floor``."""
+        changed = True
+        while changed and len(plan) > floor:
+            changed = False
+            for victim in sorted(range(len(plan)), key=lambda k: (int(plan[k][1].sum()), k)):
+                if _late():
+                    return plan
+                merged = self.absorb(plan, victim)
+                if merged is not None:
+                    plan, changed = merged, True
+                    break
+        return plan
+
+    def rebuild(
+        self, plan: Packed, group: Sequence[int], rng: np.random.Generator
+    ) -> Packed | None:
+        """The circles of the trips ``group`` planned again (sweeps and grows on them alone);
+        the plan with that group replaced if it flies fewer trips or, as many, less energy."""
+        rem = np.zeros(self.cap.size, dtype=np.int64)
+        for k in group:
+            np.add.at(rem, plan[k][0], plan[k][1])
+        old = self.potential([plan[k] for k in group])
+        best: tuple[tuple[int, float], Packed] | None = None
+        for cand in self.sweeps(rem, rng, 4) + self.grows(rem, rng, 3):
+            key = self.potential(cand)
+            if best is None or key < best[0]:
+                best = (key, cand)
+        assert best is not None
+        if best[0][0] >= len(group):  # no fewer trips yet: can the last ones be absorbed?
+            reduced = self.reduce(best[1], 1)
+            best = (self.potential(reduced), reduced)
+        if best[0][0] < old[0] or (
+            best[0][0] == old[0] and best[0][1] < old[1] - 1e-9 * self.arr.limit
+        ):
+            return [t for k, t in enumerate(plan) if k not in group] + best[1]
+        return None
+
+
+#: The packing's counted budget (a time limit stops it sooner): at most this many rebuilds of
+#: neighbouring trips, and it stops after ``PACK_STALL`` in a row that saved no trip.
+PACK_REBUILDS = 400
+PACK_STALL = 120
+#: The weight of concentrated spare energy in the rebuilds' acceptance (:meth:`_Engine.potential`).
+SLACK_WEIGHT = 1.0
+#: The largest group of neighbouring trips a rebuild re-plans together.
+GROUP_MAX = 5
+
+
+def _trip_bearing(eng: _Engine, trip: tuple[np.ndarray, np.ndarray]) -> float:
+    w = trip[1].astype(float)
+    b = eng.bearing[trip[0]]
+    return float(np.arctan2((w * np.sin(b)).sum(), (w * np.cos(b)).sum()))
+
+
+def _neighbours(eng: _Engine, plan: Packed, anchor: int, size: int) -> list[int]:
+    """``anchor`` and the ``size - 1`` trips whose mean bearings are nearest to its own."""
+    b = np.array([_trip_bearing(eng, t) for t in plan])
+    gap = np.abs(np.angle(np.exp(1j * (b - b[anchor]))))
+    return [int(k) for k in np.argsort(gap, kind="stable")[:size]]
+
+
+def _pack(
+    model: FieldModel, bound: int, seed: int, progress: Progress = None
+) -> tuple[Packed, _Engine, int]:
+    """The engine's plan: the best of the sweep and grow constructions, reduced, then rebuilt
+    in groups of 2-4 neighbouring trips (fewer trips, or as many with less energy, kept).
+    Returns (plan, engine, trips of the best construction)."""
+    eng = _Engine(model)
+    rng = np.random.default_rng(seed)
+    cands = eng.sweeps(eng.cap, rng, 16) + eng.grows(eng.cap, rng, 8)
+    best = min(cands, key=eng.key)
+    first = len(best)
+    if progress is not None:
+        progress(f"packing: {first} trips by construction (sweep and split, grow)")
+    best = eng.reduce(best, bound)
+    stall = 0
+    for _ in range(PACK_REBUILDS):
+        if len(best) <= bound or stall >= PACK_STALL or _late(PILOT_SHARE) or len(best) < 2:
+            break
+        # half the groups hold the trip of least energy (the one to empty), the others anywhere
+        size = int(rng.integers(2, GROUP_MAX + 1))
+        anchor = int(rng.integers(len(best)))
+        if rng.random() < 0.5:
+            anchor = int(np.argmin([eng.energy(t) for t in best]))
+        group = _neighbours(eng, best, anchor, min(size, len(best)))
+        new = eng.rebuild(best, group, rng)
+        if new is None:
+            stall += 1
+            continue
+        new = eng.reduce(new, bound) if len(new) > bound else new
+        stall = 0 if len(new) < len(best) else stall + 1
+        best = new
+    return best, eng, first
 
 
 # --- several UAVs -----------------------------------------------------------------------------
