@@ -24,6 +24,7 @@ after the run: a run another process stored first is reported as such, never as 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import re
 import socket
@@ -32,14 +33,15 @@ import time
 import traceback
 import zlib
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
-from grassland.app import algorithms, runner, validate
+from grassland.app import algorithms, data, export, runner, sources, validate
 from grassland.app.algorithms import AlgorithmSpec
 from grassland.app.flags import add_run_limits, param_value
 from grassland.app.records import RunRecord
@@ -48,7 +50,7 @@ from grassland.app.versions import software_versions
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance, dumps_instance, parse_instance, read_instance
 from grassland.core.io import same_file
-from grassland.core.solution import build_solution
+from grassland.core.solution import build_solution, rescore
 
 #: The campaign seed when none is given.
 DEFAULT_CAMPAIGN_SEED = 2024
@@ -205,6 +207,7 @@ def _serial(tasks: Sequence[Task]) -> Iterator[RunRecord]:
 
 
 def _joblib(tasks: Sequence[Task], jobs: int) -> Iterator[RunRecord]:
+    # heavy: joblib (loky) loads only for --jobs N
     from joblib import Parallel, delayed
     from joblib._parallel_backends import LokyBackend
 
@@ -215,7 +218,7 @@ def _joblib(tasks: Sequence[Task], jobs: int) -> Iterator[RunRecord]:
 
 
 def _dask(tasks: Sequence[Task], scheduler: str) -> Iterator[RunRecord]:
-    from distributed import Client, as_completed
+    from distributed import Client, as_completed  # optional: Dask, only for --scheduler
 
     with Client(scheduler) as client:
         futures = client.map(execute, list(tasks), pure=False)
@@ -298,8 +301,6 @@ def _drive(
         rows = _serial(todo)
     if any(t.spec.kind == "outside" for t in todo):  # their workers may have run plugin code
         rows = _rescored(rows, todo)
-    from tqdm import tqdm
-
     with tqdm(
         total=summary.total, initial=summary.skipped, unit="run", disable=not progress,
         dynamic_ncols=True, smoothing=0.05, file=sys.stderr,
@@ -334,8 +335,6 @@ def rescore_row(row: RunRecord, inst: Instance) -> RunRecord:
     ``inst`` makes the row an error. Rows without a plan are returned as they are."""
     if row.status != "ok" or not row.tour:
         return row
-    from grassland.core.solution import rescore
-
     try:
         tour = inst.tour_from_ids([int(i) for i in row.tour])
         sigma = np.asarray([int(s) for s in row.sigma or []], dtype=np.int64)
@@ -542,8 +541,6 @@ def _names(args: argparse.Namespace) -> list[str]:
 
 def _instance_files(args: argparse.Namespace) -> tuple[list[Path], str]:
     """The instance files and the campaign label: a shipped set, or ``--instances``."""
-    from grassland.app import sources
-
     if args.instances is not None:
         if args.set is not None or args.n is not None:
             raise InputError("compare: give either --set/--n or --instances, not both")
@@ -553,8 +550,6 @@ def _instance_files(args: argparse.Namespace) -> tuple[list[Path], str]:
         raise InputError("compare: --name goes with --instances or --set")
     set_name = args.set or "small"
     n = _resolve_n(set_name, args.n)
-    from grassland.app import data  # no ./instances here: the shipped set
-
     where = data.resolve(args.instances_dir, data.DEFAULT_INSTANCES, "instances")
     files = sorted(set_files(where, set_name, n), key=_instance_order)
     return files, args.name or campaign_label(set_name, n)
@@ -602,8 +597,6 @@ def command(args: argparse.Namespace) -> int:
             raise InputError(f"--db: {db} is an instance file")
     tasks = plan_tasks(instances, specs, args.runs, campaign_seed, params, limit, memory)
     if args.scheduler is not None:  # Dask workers are threaded: no forking there
-        from dataclasses import replace
-
         tasks = [replace(t, isolate=False) for t in tasks]
     ident = _manifest_checked(args, label, instances, tasks, files)
     if capped is not None and not quiet:
@@ -641,7 +634,7 @@ def command(args: argparse.Namespace) -> int:
     rows = frame[[k in wanted for k in keys]]
     report_names = list(names)
     if base is not None:  # the baseline's runs beside this campaign's
-        import pandas as pd
+        import pandas as pd  # heavy: compare --help starts without pandas
 
         rows = pd.concat([base[0], rows], ignore_index=True)
         report_names = [*base[1], *names]
@@ -655,8 +648,6 @@ def _manifest_checked(args: argparse.Namespace, label: str, instances: Sequence[
     """The campaign's manifest, and whether its folder holds this same campaign already; before
     any run: a folder of another campaign is refused unless ``--force``, and with
     ``--require-references`` so is an instance without a reference."""
-    from grassland.app import sources
-
     if args.require_references:
         dirs = sources.reference_dirs(args.out_dir, args.exact_dir, files)
         refs = sources.find_references(instances, dirs)
@@ -674,8 +665,6 @@ def _baseline(args: argparse.Namespace, names: Sequence[str]) -> tuple[Any, list
                                                                       dict[str, Any]]:
     """``--baseline``: the shipped runs (frame), their algorithms and the baseline's manifest;
     ``args`` now name the baseline's instances, runs and seed, and a folder of its own."""
-    from grassland.app import data, export, sources
-
     if args.set is not None or args.n is not None or args.instances is not None:
         raise InputError("--baseline: the instances are the baseline's; give no --set, --n or "
                          "--instances")  # fmt: skip
@@ -707,10 +696,6 @@ def _baseline(args: argparse.Namespace, names: Sequence[str]) -> tuple[Any, list
 
 def _same_instances(args: argparse.Namespace, instances: Sequence[Instance],
                     ident: dict[str, Any]) -> None:  # fmt: skip
-    import hashlib
-
-    from grassland.core.instance import dumps_instance
-
     for inst in instances:
         if hashlib.sha256(dumps_instance(inst).encode()).hexdigest() != ident["instances"].get(
                 inst.name):  # fmt: skip
@@ -736,7 +721,8 @@ def failed_runs(rows: Any, verbose: bool = False) -> int:
 def _report(args: argparse.Namespace, rows: Any, instances: Sequence[Instance],
             names: Sequence[str], label: str, quiet: bool,
             ident: tuple[dict[str, Any], bool] | None = None) -> None:  # fmt: skip
-    from grassland.app import anytime_figures, report, sources
+    # heavy: the reports and figures load pandas, scipy and matplotlib; compare --help without
+    from grassland.app import anytime_figures, report
     from grassland.app.report.readme import embed_in_readme, write_results_readme
 
     files, _ = _instance_files(args)  # their clone's results/exact is searched too

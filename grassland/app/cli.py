@@ -20,10 +20,12 @@ import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import ModuleType
 from typing import Any, NoReturn
 
+import grassland
 from grassland.app import algorithms, runner, validate
 from grassland.app.flags import (  # noqa: F401 - param_value, add_run_limits: their old home
     add_run_limits,
@@ -66,14 +68,10 @@ _PARAM_FLAGS = {
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
     try:
         return version("grassland")
     except PackageNotFoundError:
-        from grassland import __version__
-
-        return __version__
+        return grassland.__version__
 
 
 def _command_of(argv: Sequence[str] | None) -> str | None:

@@ -20,21 +20,24 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gzip
 import io
 import json
 import math
 import re
+import sqlite3
 import sys
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from grassland.app.records import RunRecord
+from grassland.app.records import RunRecord, from_csv, to_csv
+from grassland.app.store import HEADER, Store
 from grassland.core.errors import InputError
-from grassland.core.io import atomic_write_text
+from grassland.core.io import atomic_write_bytes, atomic_write_text
 
 RUN_COLUMNS = (
     "instance", "algorithm", "seed", "params_key", "run", "campaign_seed", "params", "status",
@@ -57,17 +60,12 @@ def _num(v: Any) -> str:
         return "true" if v else "false"
     if isinstance(v, float):
         return "" if math.isnan(v) else repr(v)
+    if isinstance(v, np.floating):
+        return "" if math.isnan(float(v)) else repr(float(v))
+    if isinstance(v, np.integer | np.bool_):
+        return _num(v.item())
     try:
-        import numpy as np
-
-        if isinstance(v, np.floating):
-            return "" if math.isnan(float(v)) else repr(float(v))
-        if isinstance(v, np.integer | np.bool_):
-            return _num(v.item())
-    except ImportError:  # pragma: no cover - numpy is a dependency
-        pass
-    try:
-        import pandas as pd
+        import pandas as pd  # deferred: the CLI starts without pandas
 
         if v is pd.NA:
             return ""
@@ -97,7 +95,7 @@ def _missing(v: Any) -> bool:
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return True
     try:
-        import pandas as pd
+        import pandas as pd  # deferred: the CLI starts without pandas
 
         return v is pd.NA or v is pd.NaT
     except ImportError:  # pragma: no cover - pandas is a dependency
@@ -150,7 +148,7 @@ def run_rows(runs: Any) -> list[list[Any]]:
 
 def _maybe_bool(v: Any) -> bool | None:
     """``None`` for a missing value (``None``, ``pd.NA``, NaN), else ``bool(v)``."""
-    import pandas as pd
+    import pandas as pd  # deferred: the CLI starts without pandas
 
     if v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v)):
         return None
@@ -336,14 +334,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def export(db: Path, out: Path, ioh: bool = True) -> tuple[list[Path], int]:
     """Write the CSV files (and the IOH data) of the store ``db`` under ``out``."""
-    from grassland.app.store import Store
-
     if not Path(db).is_file():
         raise InputError(f"--db: {db}: no such file")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} is not a folder")
-    import sqlite3
-
     try:
         with Store(db) as store:
             runs = store.records()  # the values as stored: no pandas NaN in between
@@ -413,8 +407,6 @@ def thin_history(history: Any, points: int = COMPACT_POINTS) -> Any:
 
 def compact_records(runs: Sequence[RunRecord]) -> list[RunRecord]:
     """The records with thinned histories, the first line of each error and no host name."""
-    from dataclasses import replace
-
     out = []
     for r in runs:
         error = (r.error or "").splitlines()[0] if r.error else r.error
@@ -425,12 +417,6 @@ def compact_records(runs: Sequence[RunRecord]) -> list[RunRecord]:
 def write_compact(db: Path, path: Path) -> tuple[Path, int]:
     """The store ``db`` as gzip-compressed CSV of compact run records (byte-stable: no file
     name or date in the gzip header). Returns the path and its size in bytes."""
-    import gzip
-
-    from grassland.app.records import to_csv
-    from grassland.app.store import Store
-    from grassland.core.io import atomic_write_bytes
-
     if not Path(db).is_file():
         raise InputError(f"--db: {db}: no such file")
     with Store(db) as store:
@@ -441,9 +427,7 @@ def write_compact(db: Path, path: Path) -> tuple[Path, int]:
 
 
 def read_compact(path: Path) -> list[RunRecord]:
-    import gzip
 
-    from grassland.app.records import from_csv
 
     try:
         return from_csv(gzip.decompress(Path(path).read_bytes()).decode("utf-8"))
@@ -453,9 +437,7 @@ def read_compact(path: Path) -> list[RunRecord]:
 
 def frame_of(runs: Sequence[RunRecord]) -> Any:
     """Records as the frame :meth:`grassland.app.store.Store.frame` returns."""
-    import pandas as pd
-
-    from grassland.app.store import HEADER
+    import pandas as pd  # deferred: the CLI starts without pandas
 
     df = pd.DataFrame({n: [getattr(r, n) for r in runs] for n in HEADER}, columns=list(HEADER))
     df["feasible"] = df["feasible"].astype("boolean")

@@ -25,6 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from grassland.app import algorithms  # noqa: E402
 from grassland.app.report.load import Campaign  # noqa: E402
 from grassland.app.report.names import PALETTE, colour_index, label, ordered  # noqa: E402
 from grassland.app.report.plans import ScenarioPlans  # noqa: E402
@@ -35,7 +36,6 @@ from grassland.core.io import atomic_write_bytes  # noqa: E402
 def _style(name: str, names: Sequence[str]) -> dict[str, Any]:
     """The algorithm's colour (:func:`grassland.app.report.names.colour_index`, shared by every
     figure); solid for cooperative, dashed for the others."""
-    from grassland.app import algorithms
 
     colour = plt.get_cmap(PALETTE)(colour_index(name))  # by name: one colour in every figure
     kind = algorithms.REGISTRY[name].kind if name in algorithms.REGISTRY else ""
@@ -241,7 +241,7 @@ def performance_profile(g: pd.DataFrame, names: Sequence[str], out_dir: Path) ->
 def critical_difference(c: Campaign, out_dir: Path) -> list[Path]:
     """Mean ranks of the Friedman test on a line; algorithms whose ranks do not differ
     significantly (Nemenyi, 0.05) joined by a bar (scikit-posthocs' diagram)."""
-    import scikit_posthocs as sp
+    import scikit_posthocs as sp  # optional: the Nemenyi test only
 
     f = c.friedman
     fig, ax = plt.subplots(figsize=(7, 2.6 + 0.12 * (0 if f is None else len(f.ranks))))

@@ -20,21 +20,29 @@ from pathlib import Path
 from typing import Any
 
 from grassland.core.errors import InputError
-from grassland.core.instance import Instance
+from grassland.core.evaluator import evaluate
+from grassland.core.instance import Instance, read_instance
+from grassland.core.io import atomic_write_bytes
+from grassland.core.solution import read_plan
 
 #: Axis label: the paper states no length unit ("uniform units"); coordinates are as in the file.
 LENGTH_UNIT = "distance units of the instance file"
 
 
-def _axes(ax: Any) -> Any:
-    if ax is not None:
-        return ax
-    import matplotlib
+def _pyplot() -> Any:
+    """matplotlib's pyplot with the file backend (Agg)."""
+    import matplotlib  # heavy: plot --help and the CLI start without matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    _, ax = plt.subplots(figsize=(7.5, 6.5))
+    return plt
+
+
+def _axes(ax: Any) -> Any:
+    if ax is not None:
+        return ax
+    _, ax = _pyplot().subplots(figsize=(7.5, 6.5))
     return ax
 
 
@@ -100,18 +108,14 @@ def _finish(ax: Any, inst: Instance, base_label: str) -> Any:
 
 def figure_png(inst: Instance, plan: tuple[list[int], list[int]] | None, title: str) -> bytes:
     """PNG bytes of the instance (and the plan), without embedded dates (byte-stable)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 6.5))
     if plan is None:
         plot_areas(inst, ax)
     else:
         plot_plan(inst, plan[0], plan[1], ax)
     ax.set_title(title, fontsize=9)
-    from grassland.app.figures import figure_bytes
+    from grassland.app.figures import figure_bytes  # heavy: matplotlib, pandas (as above)
 
     try:
         return figure_bytes(fig, "png")
@@ -126,11 +130,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def command(args: argparse.Namespace) -> int:
-    from grassland.core.evaluator import evaluate
-    from grassland.core.instance import read_instance
-    from grassland.core.io import atomic_write_bytes
-    from grassland.core.solution import read_plan
-
     if args.out.suffix.lower() != ".png":
         raise InputError(f"--out: expected a .png file name, got {args.out}")
     inst = read_instance(args.instance)

@@ -48,6 +48,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from tabulate import tabulate
 
 from grassland.app import data
 from grassland.app.records import RunRecord, from_csv, to_csv
@@ -161,8 +162,6 @@ def solu_text(records: Iterable[RunRecord]) -> str:
 
 def markdown(records: Sequence[RunRecord], title: str) -> str:
     """The markdown view of a reference file, with a one-line summary above it."""
-    from tabulate import tabulate  # deferred: only the writers need it
-
     secs = [float(r.runtime_s or 0.0) for r in records]
     optimal = sum(r.exact_status == "optimal" for r in records)
     head = (

@@ -179,6 +179,7 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
     target = spec.target
     kwargs = {**spec.preset, **params}
     if target == "grassland.heuristics.cooperative:solve":
+        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
         from grassland.heuristics.cooperative import ALLOCATIONS
         from grassland.heuristics.params import HeuristicParams
 
@@ -189,6 +190,7 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
             )
         HeuristicParams.from_kwargs(kwargs)
     elif target == "grassland.baselines.noncooperative:solve":
+        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
         from grassland.baselines.noncooperative import parse_settings
 
         if kwargs.get("allocation") == "dp" and "max_evaluations" in params:
@@ -199,6 +201,7 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
             )
         parse_settings(kwargs, limit)
     elif target == "grassland.heuristics.coop_dp:solve":
+        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
         from grassland.heuristics.params import CoopDPParams
 
         CoopDPParams.from_kwargs(kwargs)
@@ -206,6 +209,7 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
         if kwargs:
             raise InputError(f"takes no parameters, got {', '.join(sorted(kwargs))}")
     elif target == "grassland.app.warm_start:solve_exact":
+        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
         from grassland.app.warm_start import INCUMBENTS
         from grassland.formulations.exact import check_params
 

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from grassland.app import figures
+from grassland.app.report.claims import Claims
 from grassland.app.report.load import Campaign, load_campaign
 from grassland.app.report.readme import campaign_readme
 from grassland.app.report.render import write_table
@@ -31,9 +33,6 @@ __all__ = ["Campaign", "load_campaign", "write_campaign"]
 def write_campaign(c: Campaign, out_dir: Path) -> list[Path]:
     """Tables (``out_dir/tables``), figures (``out_dir/figures``) and ``out_dir/README.md`` of
     one campaign; returns the paths written."""
-    from grassland.app import figures
-    from grassland.app.report.claims import Claims
-
     tables = build_tables(c)
     claims = Claims(c) if len(c.scored) else None
     written: list[Path] = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import zlib
 from collections.abc import Sequence
 
 #: Column labels of the algorithms, as the paper spells them.
@@ -48,8 +49,6 @@ def colour_index(name: str) -> int:
     """The ``tab20`` slot of ``name``, the same in every figure of every campaign: the built-ins
     by their place in :data:`ORDER`, any other name by a checksum of its spelling among the
     slots the built-ins leave free."""
-    import zlib
-
     if name in ORDER:
         return ORDER.index(name) % _PALETTE_SIZE
     free = _PALETTE_SIZE - len(ORDER)

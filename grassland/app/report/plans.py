@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from grassland.app.report.names import label
 from grassland.core.allocation import exact_allocation
 from grassland.core.instance import Instance
 from grassland.core.tours import tour_length
@@ -80,8 +81,6 @@ def scenario_plans(
     sc: pd.DataFrame, instances: Sequence[Instance], refs: pd.DataFrame
 ) -> dict[str, ScenarioPlans]:
     """Per scenario (its first instance): the shortest and the optimal plan."""
-    from grassland.app.report.names import label
-
     meta = instance_meta(instances)
     by_name = {i.name: i for i in instances}
     out: dict[str, ScenarioPlans] = {}

@@ -7,12 +7,14 @@ paper's statistics). SD is the sample SD (ddof = 1).
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy import stats as st
 
 STATS = ("Best", "Avg", "SD")
 
@@ -74,7 +76,6 @@ def wilcoxon(x: np.ndarray, y: np.ndarray) -> dict[str, float]:
     their absolute values, else the normal approximation with scipy's tie correction (scipy's
     ``auto`` would run a permutation test there, 0.5 s a test).
     """
-    from scipy import stats as st
 
     d = np.asarray(x, float) - np.asarray(y, float)
     out = {"pairs": float(len(d)), "better": float((d > 0).sum()), "ties": float((d == 0).sum()),
@@ -185,8 +186,7 @@ class Friedman:
 
 def friedman(sc: pd.DataFrame, names: Sequence[str]) -> Friedman | None:
     """``None`` with fewer than three algorithms or two instances run by all of them."""
-    import scikit_posthocs as sp
-    from scipy import stats as st
+    import scikit_posthocs as sp  # optional: the Nemenyi test only
 
     table = sc[sc["algorithm"].isin(list(names))].pivot_table(
         index="instance", columns="algorithm", values="score", aggfunc="mean")
@@ -273,8 +273,6 @@ def layout_of(instance: str) -> str:
     """The layout of an instance: its name without the scenario (``paper-s500-n15-i3`` ->
     ``paper-n15-i3``). The generator draws a layout from its seed alone and scales it by the
     side, so the instances of one seed across the six scenarios are one layout."""
-    import re
-
     return re.sub(r"-s\d+-", "-", instance, count=1)
 
 
@@ -311,7 +309,6 @@ def least_p(n: int) -> float:
 def bootstrap_improvement(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """95 % percentile bootstrap interval over the units (paired) of ``100 (sum a - sum b) /
     sum b``; NaNs with fewer than two units or when it is undefined."""
-    from scipy import stats as st
 
     a, b = np.asarray(a, float), np.asarray(b, float)
     if len(a) < 2 or b.sum() <= 0 or np.all(a - b == (a - b)[0]):
