@@ -6,7 +6,8 @@ Each instance of the ``uniform`` family at N = 30, 40, 50, 100 is solved by ``ex
 Writes ``results/bench/frontier.csv`` and ``.md`` (rows of earlier runs are kept, a re-measured
 instance replaces its row); with ``--references`` each row also replaces the row of the same
 instance in ``results/exact/uniform.csv`` (with ``stats.commit``), after every instance, unless
-the committed row dominates it (as many units or more and a bound as tight or tighter). With
+the committed row dominates it (as many units or more and a bound as tight or tighter); when
+only its plan is better, the new row takes the committed plan (``_merge``). With
 ``--generate`` a missing instance file is written first by
 ``generate_family("uniform", side, n, seed)`` (which reproduces the shipped files byte for byte).
 
@@ -21,10 +22,12 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from grassland.app import algorithms
 from grassland.app.exact_set import read_references, reference_record, write_reference_file
+from grassland.core.instance import read_instance
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ["uniform-s500-n30-i1"]
@@ -53,6 +56,28 @@ def _dominates(old, new) -> bool:  # type: ignore[no-untyped-def]
         return False
     return bool(old.restored >= (new.restored if new.feasible else -1)
                 and old.upper_bound <= new.upper_bound)
+
+
+def _merge(old, new, inst):  # type: ignore[no-untyped-def]
+    """The committed row keeps its better plan when the new run proved a tighter bound: the new
+    record with the old plan (re-scored here by the core evaluator), the gap recomputed and
+    ``stats.plan_commit`` saying which run found the plan. Both facts are proven: the plan is
+    feasible, the bound holds for every plan. ``new`` unchanged when the old plan is no better."""
+    from grassland.core.evaluator import evaluate
+
+    if not (old.feasible and old.tour and new.upper_bound is not None
+            and old.restored > (new.restored if new.feasible else -1)):
+        return new
+    ev = evaluate(inst, inst.tour_from_ids(old.tour), np.asarray(old.sigma, dtype=np.int64))
+    if not ev.feasible or ev.restored != old.restored or ev.restored > new.upper_bound:
+        return new
+    ub = int(new.upper_bound)
+    status = "optimal" if ev.restored == ub else new.exact_status
+    stats = {**(new.stats or {}), "plan_commit": (old.stats or {}).get("commit"),
+             "plan_restored_by_this_run": new.restored if new.feasible else None}
+    return replace(new, restored=old.restored, feasible=True, energy=float(ev.total),
+                   tour=list(old.tour), sigma=list(old.sigma), exact_status=status,
+                   gap=(ub - old.restored) / ub, stats=stats)
 
 
 def _order(name: str) -> tuple[int, int, int]:
@@ -122,7 +147,9 @@ def solve(names: list[str], time_limit: float, threads: int, out_dir: Path,
             ref = ROOT / "results" / "exact" / "uniform.csv"
             prev = read_references(ref)
             names_prev = {r.instance for r in prev}
-            recs = [rec if r.instance == name and not _dominates(r, rec) else r for r in prev]
+            inst = read_instance(path)
+            recs = [_merge(r, rec, inst) if r.instance == name and not _dominates(r, rec) else r
+                    for r in prev]
             if name not in names_prev:
                 recs.append(rec)
             recs.sort(key=lambda r: _order(r.instance))
