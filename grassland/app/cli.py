@@ -140,9 +140,9 @@ class Command:
 # Each loader imports its command's module when that command is asked for: the modules load
 # pandas, numba or a solver, and --help, --version and verify start without them.
 def _compare() -> ModuleType:
-    from grassland.app import campaign  # heavy: pandas, numba (see above)
+    from grassland.app import compare  # heavy: the runner, numba on use (see above)
 
-    return campaign
+    return compare
 
 
 def _exact_set() -> ModuleType:

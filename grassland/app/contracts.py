@@ -130,6 +130,15 @@ def _wants(func: Callable[..., Any], name: str) -> tuple[bool, bool]:
     return named, any(p.kind is p.VAR_KEYWORD for p in params)
 
 
+def takes_budget(func: Callable[..., Any], contract: str) -> bool:
+    """Can ``func`` honour an evaluation budget (``max_evaluations``)? A simple function that
+    takes ``evaluate`` (its :class:`CountingEvaluator` keeps the budget), or any function that
+    names ``max_evaluations`` among its parameters (it declares that it keeps one itself)."""
+    if contract == "simple" and _wants(func, "evaluate")[0]:
+        return True
+    return _wants(func, "max_evaluations")[0]
+
+
 def checked_solver(func: Callable[..., Any], name: str, contract: str) -> Solver:
     """Wrap an outside function: call it by its contract, check what it returns. A simple
     function that takes ``evaluate`` gets a :class:`CountingEvaluator` (its budget the parameter

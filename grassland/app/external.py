@@ -4,8 +4,10 @@
 ``--external NAME=COMMAND``) is a command template. Before each run the placeholders are filled
 in: ``{instance}`` (the instance file, written as ``instance.json`` to a fresh temporary folder),
 ``{out}`` (``solution.json`` in that folder: where the program must write its solution),
-``{seed}``, ``{time_limit}`` (seconds; empty when none is set) and ``{name}`` (the instance name,
-as text only: no file is ever named after it). The command is split like a shell would
+``{seed}``, ``{time_limit}`` (seconds; empty when none is set), ``{max_evaluations}`` (the
+evaluation budget, ``--max-evaluations``; empty when none is set: a command that has it declares
+that the program keeps the budget) and ``{name}`` (the instance name, as text only: no file is
+ever named after it). The command is split like a shell would
 (``shlex``) but run without a shell. The program writes either a ``grassland-solution/1`` file or
 just ``{"tour": [ids], "sigma": [...]}`` (optionally ``"history"``); the plan is checked and
 re-scored like every other plan.
@@ -67,7 +69,9 @@ from grassland.core.instance import MAX_FILE_BYTES, Instance, dumps_instance
 from grassland.core.result import Result
 from grassland.core.solution import FORMAT as SOLUTION_FORMAT
 
-PLACEHOLDERS = ("{instance}", "{out}", "{seed}", "{time_limit}", "{name}")
+PLACEHOLDERS = ("{instance}", "{out}", "{seed}", "{time_limit}", "{max_evaluations}", "{name}")
+#: The placeholder by which a command declares that its program keeps an evaluation budget.
+BUDGET_PLACEHOLDER = "{max_evaluations}"
 #: Seconds a program may run past its time limit before it is killed.
 DEFAULT_GRACE = 5.0
 #: The largest solution file read (the limit of every instance and solution file).
@@ -77,7 +81,7 @@ STDERR_TAIL = 64 * 1024
 #: Prefix of the environment variable that marks the processes of one run.
 MARKER_PREFIX = "GRASSLAND_EXEC_RUN_"
 #: The parameters an ``exec:`` program takes (everything else is refused).
-PARAMS = ("grace", "timeout")
+PARAMS = ("grace", "timeout", "max_evaluations")
 
 _PR_SET_PDEATHSIG = 1
 
@@ -462,9 +466,18 @@ def solve(
     command: str,
     grace: float = DEFAULT_GRACE,
     timeout: float | None = None,
+    max_evaluations: int | None = None,
     **unknown: Any,
 ) -> Result:
     """Run ``command`` on ``inst`` and return its checked plan; see the module docstring."""
+    if max_evaluations is not None and BUDGET_PLACEHOLDER not in command:
+        raise InputError(f"exec: max_evaluations needs {BUDGET_PLACEHOLDER} in the command (the "
+                         "program's own flag), or the budget would be ignored")  # fmt: skip
+    if max_evaluations is not None and (
+        isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int)
+        or max_evaluations < 1
+    ):  # fmt: skip
+        raise InputError(f"exec: max_evaluations must be an integer >= 1, got {max_evaluations!r}")
     if unknown:
         raise InputError(
             f"exec: unknown parameter(s) {', '.join(sorted(unknown))}; an exec: program takes "
@@ -475,7 +488,8 @@ def solve(
     limit = timeout if timeout is not None else (None if time_limit is None else time_limit + grace)
     argv0 = _argv(command)[0]
     with _sigterm_cleanup():
-        data, runtime = _run(inst, seed, time_limit, command, limit, grace, timeout)
+        data, runtime = _run(inst, seed, time_limit, command, limit, grace, timeout,
+                             max_evaluations)
     source = f"{argv0} wrote"
     if isinstance(data, dict) and data.get("format") == SOLUTION_FORMAT:
         if data.get("instance") not in (None, inst.name):
@@ -498,6 +512,7 @@ def _run(
     limit: float | None,
     grace: float,
     timeout: float | None,
+    max_evaluations: int | None = None,
 ) -> tuple[Any, float]:
     """One run of the program: its parsed output and its wall-clock seconds. Whatever happens,
     the process tree and the temporary folder are gone when this returns or raises."""
@@ -518,6 +533,7 @@ def _run(
             "{out}": str(out_path),
             "{seed}": str(seed),
             "{time_limit}": "" if time_limit is None else f"{time_limit:g}",
+            BUDGET_PLACEHOLDER: "" if max_evaluations is None else str(max_evaluations),
             "{name}": inst.name,
         }
         argv = [_fill(p, values) for p in _argv(command)]

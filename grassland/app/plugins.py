@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from grassland.app.contracts import PluginError, Solver, checked_solver, contract_of
+from grassland.app.contracts import PluginError, Solver, checked_solver, contract_of, takes_budget
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance
 from grassland.core.result import Result
@@ -101,13 +101,16 @@ def enter_run_process() -> None:
 
 
 def inspect_here(spec: AlgorithmSpec) -> dict[str, Any]:
-    """Import ``spec`` in this process and say what it is: ``{"contract", "file"}`` (the
-    function's module file, or ``None``). Runs in a child (:func:`grassland.app.runner.probe`)."""
+    """Import ``spec`` in this process and say what it is: ``{"contract", "file", "budget"}``
+    (the function's module file, or ``None``; whether it honours ``max_evaluations``,
+    :func:`~grassland.app.contracts.takes_budget`). Runs in a child
+    (:func:`grassland.app.runner.probe`)."""
     func = _import_target(spec)
     contract = contract_of(func) if spec.contract == "auto" else spec.contract
     module = sys.modules.get(getattr(func, "__module__", None) or "")
     file = getattr(module, "__file__", None)
-    return {"contract": contract, "file": None if file is None else str(Path(file).resolve())}
+    return {"contract": contract, "file": None if file is None else str(Path(file).resolve()),
+            "budget": takes_budget(func, contract)}  # fmt: skip
 
 
 def inspect_outside(spec: AlgorithmSpec) -> dict[str, Any]:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from grassland.app import algorithms, campaign
+from grassland.app import algorithms, campaign, compare
 from grassland.app.algorithms import AlgorithmSpec
 from grassland.app.cli import main
 from grassland.app.store import Store
@@ -137,12 +137,12 @@ def test_restart_skips_done_runs_and_retry_errors(insts, fake, tmp_path):
 
 
 def test_parse_params():
-    got = campaign.parse_params(["generations=5", "b:x=[1, 2]", "a:name=abc"], ["a", "b"])
+    got = compare.parse_params(["generations=5", "b:x=[1, 2]", "a:name=abc"], ["a", "b"])
     assert got == {"a": {"generations": 5, "name": "abc"}, "b": {"generations": 5, "x": [1, 2]}}
     with pytest.raises(Exception, match="not in this campaign"):
-        campaign.parse_params(["c:x=1"], ["a"])
+        compare.parse_params(["c:x=1"], ["a"])
     with pytest.raises(Exception, match="KEY=VALUE"):
-        campaign.parse_params(["novalue"], ["a"])
+        compare.parse_params(["novalue"], ["a"])
 
 
 def _instances_dir(tmp_path: Path) -> Path:
@@ -191,7 +191,7 @@ def test_cli_compare_rejects_bad_input(tmp_path, capsys):
 
 
 def test_default_algorithms_are_loadable_and_not_exact():
-    names = campaign.default_algorithms()
+    names = compare.default_algorithms()
     assert "greedy" in names and "exact" not in names
     for n in names:
         algorithms.get(n).load()

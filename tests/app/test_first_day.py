@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from grassland.app import algorithms, campaign, data, sources
+from grassland.app import algorithms, compare, data, sources
 from grassland.app.cli import main
 from grassland.core.generator import generate
 from grassland.core.instance import write_instance
@@ -39,7 +39,7 @@ def test_set_and_references_work_from_another_folder(tmp_path, monkeypatch, caps
     monkeypatch.chdir(tmp_path)
     ns = argparse.Namespace(instances=None, set="small", n="8", name=None,
                             instances_dir=Path("instances"))  # fmt: skip
-    files, label = campaign._instance_files(ns)
+    files, label = compare._instance_files(ns)
     assert label == "small-n8" and len(files) == 30 and files[0].parent == INSTANCES
     assert main(["references", "--exact-dir", "nowhere"]) == 2  # a folder given: as it is
     assert "nowhere is not a folder" in capsys.readouterr().err
@@ -138,7 +138,7 @@ def test_make_compare_is_the_shipped_campaign(monkeypatch):
 
     monkeypatch.setattr(sources, "check_campaign_folder", stop)
     monkeypatch.chdir(ROOT)
-    names = campaign.default_algorithms(warn=False)
+    names = compare.default_algorithms(warn=False)
     if len(names) != 12:
         pytest.skip(f"this build has {len(names)} default algorithms, the shipped campaign 12")
     assert main(["compare", "--set", "small", "--runs", "3", "--out-dir", "results",

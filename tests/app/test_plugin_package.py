@@ -36,9 +36,9 @@ def test_installed_entry_point_appears_in_compare(tmp_path):
     subprocess.run([py, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
                     "--no-index", "-e", str(src)], check=True, env=clean, cwd=tmp_path)  # fmt: skip
     listed = subprocess.run(
-        [py, "-c", "from grassland.app import algorithms, campaign; "
+        [py, "-c", "from grassland.app import algorithms, compare; "
          "print(algorithms.REGISTRY['example-nn-dp'].kind, "
-         "'example-nn-dp' in campaign.default_algorithms())"],
+         "'example-nn-dp' in compare.default_algorithms())"],
         check=True, capture_output=True, text=True, env=clean, cwd=tmp_path,
     )  # fmt: skip
     assert listed.stdout.split() == ["outside", "True"]

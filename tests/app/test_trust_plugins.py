@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grassland.app import algorithms, campaign, plugins, runner
+from grassland.app import algorithms, campaign, compare, plugins, runner
 from grassland.app.algorithms import AlgorithmSpec, PluginError
 from grassland.app.cli import main
 from grassland.app.store import Store
@@ -339,7 +339,7 @@ def test_an_entry_point_that_raises_at_import_is_skipped_with_one_warning(tmp_pa
     monkeypatch.setattr(algorithms, "REGISTRY", {
         n: s for n, s in algorithms.REGISTRY.items() if n in ("greedy", "broken-ep")
     })  # fmt: skip
-    assert campaign.default_algorithms() == ["greedy"]
+    assert compare.default_algorithms() == ["greedy"]
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "broken-ep" in err and "RuntimeError: no licence" in err
     assert "broken_ep" not in sys.modules
