@@ -27,7 +27,6 @@ matched, not every instance given.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import sys
@@ -37,7 +36,7 @@ from typing import Any
 
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance, read_instance
-from grassland.core.io import read_text
+from grassland.core.io import loads_strict, read_text
 from grassland.core.solution import FORMAT, build_solution, parse_plan
 
 
@@ -88,9 +87,11 @@ def score_file(path: Path, by_name: dict[str, Instance], label: str) -> dict[str
 
     try:
         text = read_text(path)
-        data = json.loads(text)
-    except (InputError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        return f"{path}: not a JSON file ({exc})"
+        data = loads_strict(text, str(path))
+    except InputError as exc:  # names the file; JSON nested 10^5 deep too (no RecursionError)
+        return str(exc)
+    except UnicodeDecodeError as exc:
+        return f"{path}: not UTF-8 text ({exc})"
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         return f"{path}: not a {FORMAT} file"
     name = data.get("instance")
@@ -353,7 +354,9 @@ def command(args: argparse.Namespace) -> int:
     names = ordered(list(frame["algorithm"].unique())) if len(frame) else []
     label = args.name or args.out_dir.resolve().name
     written: list[Path] = []
-    if names and refs is not None:
+    # tables and figures of the plans scored: none when every file was refused (the runs are
+    # stored as failed and counted below, exit 1)
+    if names and refs is not None and bool((frame["status"] == "ok").any()):
         camp = Campaign(label, frame, instances, refs, names)
         # the scored plans, not the report's exact re-allocation of the shortest tour
         camp.__dict__["plans"] = scored_plans(camp.scored, instances, refs)
