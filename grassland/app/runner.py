@@ -699,6 +699,7 @@ class Guard:
                         time_limit or 0.0, time.perf_counter() - start, incumbent,
                         first=incumbent is not None and incumbent is fallback,
                         since=start - (start if started is None else started),
+                        own_plans_only=not _builtin(spec),
                     ))  # fmt: skip
                 head = _read_exact(self._result_r, _HEADER.size)
                 size = None if head is None else _HEADER.unpack(head)[0]
@@ -782,16 +783,18 @@ def _stopped_result(
     incumbent: Plan | None = None,
     first: bool = False,
     since: float = 0.0,
+    own_plans_only: bool = False,
 ) -> Result:
     """The run killed at its hard stop: a ``time_limit`` stop, with ``incumbent`` if any;
-    ``since``: seconds the command (or task) had run before the run started."""
+    ``since``: seconds the command (or task) had run before the run started;
+    ``own_plans_only``: an outside algorithm, which gets no first plan of the suite's."""
     where = (f"the start ({since + elapsed:.2f} s after the command's or task's start)"
              if since >= 0.05 else "the start")  # fmt: skip
     stopped = (
         f"killed {elapsed:.2f} s after {where}: the algorithm did not stop within the "
         f"{time_limit:g} s time limit plus the slack"
     )
-    return _published_result("time_limit", stopped, elapsed, incumbent, first)
+    return _published_result("time_limit", stopped, elapsed, incumbent, first, own_plans_only)
 
 
 def _memory_result(message: str, elapsed: float, incumbent: Plan, first: bool = False) -> Result:
@@ -804,16 +807,28 @@ NO_PLAN = (
     "; no plan: the run published none, and the nearest-neighbour tour with one unit per area "
     "is infeasible (the instance may have no feasible plan)"
 )
+#: The same for an outside algorithm: its result is only what it found itself (the suite's first
+#: plan is not written in its name), so no plan says nothing about the instance.
+NO_OWN_PLAN = (
+    "; no plan: the run published none (an outside algorithm's result holds only the plans it "
+    "published itself, never the suite's nearest-neighbour plan)"
+)
 
 
 def _published_result(
-    status: str, stopped: str, elapsed: float, incumbent: Plan | None, first: bool = False
+    status: str,
+    stopped: str,
+    elapsed: float,
+    incumbent: Plan | None,
+    first: bool = False,
+    own_plans_only: bool = False,
 ) -> Result:
     """A run that did not return: ``status`` and why (``stats["stopped"]``), with the best plan
     it had published (re-scored by the evaluator downstream, like every plan), the driver's
     first plan (``first``: the run published nothing better), or none."""
     if incumbent is None:
-        return Result(None, None, elapsed, stats={"status": status, "stopped": stopped + NO_PLAN})
+        why = NO_OWN_PLAN if own_plans_only else NO_PLAN
+        return Result(None, None, elapsed, stats={"status": status, "stopped": stopped + why})
     import numpy as np
 
     tour, sigma = incumbent

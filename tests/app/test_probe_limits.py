@@ -87,6 +87,14 @@ def test_a_stopped_run_without_any_plan_says_why():
     assert res.tour is None and "infeasible" in res.stats["stopped"]
 
 
+def test_a_stopped_outside_run_without_a_plan_does_not_blame_the_instance():
+    """An outside algorithm gets no first plan of the suite's: its stop without a plan says
+    so, not that the nearest-neighbour plan is infeasible (it was never tried)."""
+    res = runner._stopped_result(1.0, 1.8, None, own_plans_only=True)
+    assert res.tour is None and "infeasible" not in res.stats["stopped"]
+    assert "only the plans it published itself" in res.stats["stopped"]
+
+
 def test_quick_upper_bound_is_a_bound_on_every_reference():
     refs = pd.read_csv(ROOT / "results" / "exact" / "n8.csv")
     checked = 0
