@@ -138,6 +138,20 @@ def _load() -> str:
         return "unknown"
 
 
+#: What time_limits.md measures, and where the command-level promise is measured instead.
+RUN_CLOCK_NOTE = (
+    "What this measures: the run's own clock, from the driver's request to the result, not the "
+    "command. It leaves out the interpreter's start-up, the imports, parsing, re-scoring and "
+    "writing the file. The promise a user relies on (issue 26: `grassland solve --time-limit T`"
+    " back within T + max(10 %, 1 s) from launch to exit, the run's budget counted from the "
+    "command's start and the writing kept back from it) is measured by `python -m "
+    "benchmarks.time_limits --command` in time_limits_command.md (and "
+    "time_limits_command_bytecode.md, with a bytecode cache). Since then the deadline and the "
+    "hard stop count from the command's (or campaign task's) start (runner.run_window): a run "
+    "now gets T minus the start-up and a writing reserve on its own clock."
+)
+
+
 def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str:
     lines = [
         "# Time limits at any size (issue 11)",
@@ -148,6 +162,8 @@ def _markdown(df: pd.DataFrame, ctrl: pd.DataFrame, meta: dict[str, str]) -> str
         "the guard stopped it at T + 3/4 of the slack, with the best plan the run had published, "
         "if any; `memory_limit`: over 4 GB, likewise with the best plan it had published, if any), "
         "then units restored (re-scored by the evaluator; `-` no plan). Slack: max(10 %, 1 s).",
+        "",
+        RUN_CLOCK_NOTE,
         "",
         f"Measured {meta['date']} on a shared 2-core machine, one run at a time under "
         f"`nice -n {meta['nice']}`; load average {meta['load_before']} before, "
