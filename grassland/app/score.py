@@ -314,6 +314,8 @@ def command(args: argparse.Namespace) -> int:
     sols = solution_files(args.solutions)
     if args.out_dir.exists() and not args.out_dir.is_dir():
         raise InputError(f"--out-dir: {args.out_dir} is not a folder")
+    if args.exact_dir is not None and not args.exact_dir.is_dir():  # a typo is no "no reference"
+        raise InputError(f"--exact-dir: {args.exact_dir} is not a folder")
     rows, row_files, broken, unmatched = [], [], [], 0
     base = os.path.commonpath([str(p.resolve().parent) for p in sols])
     for path in sols:

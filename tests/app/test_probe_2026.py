@@ -269,6 +269,8 @@ CASES += [
          files={"sols/readme.txt": "x"}),
     Case("score", "--out-dir is a file", [*SCORE[:-1], "{tmp}/afile"], 2, "is not a folder",
          files={"sols/a.json": _sol(), "afile": "x"}),
+    Case("score", "--exact-dir missing", [*SCORE, "--exact-dir", "{tmp}/refs"], 2,
+         "--exact-dir: .*/refs is not a folder", files={"sols/a.json": _sol()}),
 ]  # fmt: skip
 
 # --- plugins (a Python file) ----------------------------------------------------------------------
