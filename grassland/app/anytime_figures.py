@@ -224,6 +224,13 @@ def gaps_percent(rows: pd.DataFrame, instances: Sequence[Instance],
     return g.assign(gap=100.0 * g["gap"])
 
 
+def write_campaign(c: load.Campaign, out_dir: Path) -> list[Path]:
+    """Write the figures of :data:`FIGURES` of a campaign under ``out_dir`` from its gaps,
+    computed once by the :class:`~grassland.app.report.load.Campaign`; returns the paths."""
+    g = c.gaps.assign(gap=100.0 * c.gaps["gap"]) if len(c.gaps) else c.gaps
+    return write_gaps(g, out_dir, c.algorithms)
+
+
 def write_all(
     rows: pd.DataFrame,
     instances: Sequence[Instance],
@@ -232,8 +239,14 @@ def write_all(
     *,
     algorithms: Sequence[str],
 ) -> list[Path]:
-    """Write the figures of :data:`FIGURES` under ``out_dir``; returns the paths written."""
-    g = gaps_percent(rows, instances, refs)
+    """The figures of :data:`FIGURES` from store rows, instances and references (what
+    :func:`write_campaign` draws from a ``Campaign``); returns the paths written."""
+    return write_gaps(gaps_percent(rows, instances, refs), out_dir, algorithms)
+
+
+def write_gaps(g: pd.DataFrame, out_dir: Path, algorithms: Sequence[str]) -> list[Path]:
+    """Write the figures of :data:`FIGURES` of the runs ``g`` with their gaps in percent
+    (:func:`gaps_percent`); returns the paths written."""
     if not len(g):
         return []
     written: list[Path] = []

@@ -307,7 +307,7 @@ def command(args: argparse.Namespace) -> int:
         rows = pd.concat([base[0], rows], ignore_index=True)
         report_names = [*base[1], *names]
     if not args.no_report:
-        _report(args, rows, instances, report_names, label, quiet, ident)
+        _report(args, rows, instances, files, report_names, label, quiet, ident)
     return failed_runs(rows, verbose)
 
 
@@ -372,13 +372,13 @@ def _same_instances(args: argparse.Namespace, instances: Sequence[Instance],
 
 
 def _report(args: argparse.Namespace, rows: Any, instances: Sequence[Instance],
-            names: Sequence[str], label: str, quiet: bool,
+            files: Sequence[Path], names: Sequence[str], label: str, quiet: bool,
             ident: tuple[dict[str, Any], bool] | None = None) -> None:  # fmt: skip
     # heavy: the reports and figures load pandas, scipy and matplotlib; compare --help without
     from grassland.app import anytime_figures, report
     from grassland.app.report.readme import embed_in_readme, write_results_readme
 
-    files, _ = _instance_files(args)  # their clone's results/exact is searched too
+    # the clone's results/exact beside the instance files is searched too
     ref_dirs = references.reference_dirs(args.out_dir, args.exact_dir, files)
     refs = references.find_references(instances, ref_dirs)
     missing = sources.no_reference_line(label, instances, refs)
@@ -388,7 +388,7 @@ def _report(args: argparse.Namespace, rows: Any, instances: Sequence[Instance],
     camp = report.Campaign(label, rows, list(instances), refs, list(names), args.runs,
                            validate.seed(args.seed))
     written = report.write_campaign(camp, out)
-    written += anytime_figures.write_all(rows, instances, refs, out / "figures", algorithms=names)
+    written += anytime_figures.write_campaign(camp, out / "figures")
     if ident is not None:
         written.append(sources.write_manifest(out, ident[0]))
     write_results_readme(args.out_dir)
