@@ -245,3 +245,12 @@ def test_embed_in_readme_replaces_only_the_marked_block(tmp_path: Path) -> None:
     plain = tmp_path / "PLAIN.md"
     plain.write_text("no markers\n")
     assert not embed_in_readme(plain, results) and plain.read_text() == "no markers\n"
+
+
+def test_the_chails_exception_has_one_value():
+    """report/load.py reads CHAILS_EXCEPT from paper_numbers.py (below the claims); the claims'
+    own copy must say the same until it imports that one."""
+    from grassland.app import paper_numbers
+    from grassland.app.report import claims
+
+    assert claims.CHAILS_EXCEPT == paper_numbers.CHAILS_EXCEPT == (500, 900)
