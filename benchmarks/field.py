@@ -162,14 +162,14 @@ def summary(rows: list[dict[str, Any]]) -> str:
 
 def run(out_dir: Path, quick: bool = False) -> None:
     """The ``make bench`` part ``field``: the default families (4 sites each with ``--quick``),
-    both through the field model and on the plain instances (the multi-trip search alone), into
-    ``out_dir/field_trips*.csv/.md``."""
+    both through the field model (``out_dir/field_trips.csv/.md``) and on the plain instances
+    (the multi-trip search alone, ``out_dir/field_plain/``), then 5 sites (2 with ``--quick``)
+    of 50, 100 and 200 patches (``out_dir/field_large/``)."""
     sites = "4" if quick else "20"
     main(["--out-dir", str(out_dir), "--sites", sites])
-    plain = out_dir / "plain"
-    main(["--out-dir", str(plain), "--sites", sites, "--plain"])
+    main(["--out-dir", str(out_dir / "field_plain"), "--sites", sites, "--plain"])
     # issue 27: sites of exactly 50, 100 and 200 patches
-    main(["--out-dir", str(out_dir / "large"), "--sites", "2" if quick else "5",
+    main(["--out-dir", str(out_dir / "field_large"), "--sites", "2" if quick else "5",
           "--families", "p50,p100,p200"])  # fmt: skip
 
 

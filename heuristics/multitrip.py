@@ -4,22 +4,16 @@ or the field model of ``grassland field plan``); it imports only the core.
 
 Method (``--until-done``), all in the core model's units and scored by the one evaluator:
 
-1. **A sequence of single-trip solves, chosen by rollout.** While circles remain, candidates for
-   the next trip are built around the remaining area farthest from the base (areas added by
-   cheapest detour while the trip can still finish them; variants: the last one may stay partial,
-   or not; a far area that needs several visits sows an even share). Each candidate's areas with
-   their remaining circles as capacities are a normal core instance; the registry algorithm solves
-   the first, distance tours with the greedy and a farthest-first allocation give the others.
-   Every candidate is scored by the trips and energy a fast construction then needs for the rest
-   (pilot method); the best is flown and its circles subtracted.
-2. **Restarts** (only while above the lower bound): the construction again with the "farthest"
-   order perturbed, seeded; the plan of fewest trips, then least energy, is kept.
-3. **Greedy trip reduction.** Trips are tried for removal, fewest circles first: their circles
-   move to other trips (first those already visiting the area, then by inserting the area where it
-   costs least), unit counts by bisection on the evaluator's energy. Then groups of 2 and 3 trips
-   are re-planned together and replaced if fewer trips suffice.
-4. **Energy polish.** With the trips fixed, each trip's visiting order is re-optimised for energy
-   with its sigma fixed (every order for up to 7 areas, 2-opt and relocation above).
+1. **The packing engine** (:func:`_pack`, numba kernels on the arrays of one instance of every
+   restorable area): sweep-and-split constructions (areas by bearing from the base, each trip
+   takes the next areas while they fit, the last in part) and grown ones (farthest open area
+   first, then cheapest detour), each area joined where it costs least energy; trip removal by
+   moving circles into the other trips; rebuilds of groups of neighbouring trips, kept when
+   they fly fewer trips or gather spare energy into fewer trips at no more energy.
+2. **The pilot method** (:func:`_pilot_plan`, sites of at most :data:`PILOT_MAX_AREAS` areas,
+   kept if better): single-trip solves by the registry algorithm chosen by rollout, perturbed
+   restarts, greedy reduction, re-planning of 2 and 3 trips, an energy polish of each order.
+3. On small sites, the registry algorithm re-orders each packed trip where it saves energy.
 
 :func:`trip_lower_bound` is the bound the trip count is measured against (docs/field.md).
 """

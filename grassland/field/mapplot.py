@@ -16,9 +16,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.collections import PatchCollection  # noqa: E402
+from matplotlib.collections import EllipseCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Circle, Polygon  # noqa: E402
+from matplotlib.patches import Polygon  # noqa: E402
 
 from .mission import TripPlan  # noqa: E402
 from .model import FieldModel  # noqa: E402
@@ -54,9 +54,17 @@ def plot_areas(ax: Axes, model: FieldModel) -> None:
 
 
 def plot_circles(ax: Axes, circles: np.ndarray, r: float, colour: object, alpha: float) -> None:
+    """Discs of radius ``r`` metres at ``circles`` (one collection in data units: a site of
+    a thousand circles on 24 maps would spend most of the command building patch objects)."""
+    xy = np.asarray(circles, dtype=float).reshape(-1, 2)
     ax.add_collection(
-        PatchCollection(
-            [Circle((float(x), float(y)), r) for x, y in circles],
+        EllipseCollection(
+            widths=2.0 * r,
+            heights=2.0 * r,
+            angles=0.0,
+            units="xy",
+            offsets=xy,
+            offset_transform=ax.transData,
             facecolor=colour,
             edgecolor="none",
             alpha=alpha,

@@ -182,11 +182,16 @@ def tolerable_wind(model: FieldModel, stops: Sequence[tuple[np.ndarray, float]])
     p = model.profile
     top = p.max_wind_m_s if p.max_wind_m_s is not None else p.cruise_speed_m_s
 
+    order = list(WIND_DIRECTIONS)
+
     def fits(w: float) -> bool:
-        return all(
-            flown_energy(p, stops, wind_vector(w, d), model.router).total_j <= p.usable_energy_j
-            for d in WIND_DIRECTIONS
-        )
+        if w == 0.0:  # calm air: one direction is all of them
+            return flown_energy(p, stops, None, model.router).total_j <= p.usable_energy_j
+        for k, d in enumerate(order):
+            if flown_energy(p, stops, wind_vector(w, d), model.router).total_j > p.usable_energy_j:
+                order.insert(0, order.pop(k))  # the next, nearby speeds fail there first
+                return False
+        return True
 
     if not fits(0.0):
         return 0.0
