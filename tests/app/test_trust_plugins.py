@@ -148,7 +148,14 @@ def _rows(db: Path) -> list:
 # --- 1. a forged evaluator changes nothing ---------------------------------------------------
 
 
+def _outside_modules() -> set[str]:
+    return {m for m in sys.modules if m.startswith("_grassland_outside_")}
+
+
 def test_resolve_never_imports_the_plugin_here(tmp_path):
+    # earlier tests of this process may have run other plugins here on purpose (in-process
+    # runs): only a module this test's resolve added would be a fault
+    before = _outside_modules()
     mark = tmp_path / "imported-by"
     path = _write(tmp_path, "forge.py", FORGE.format(mark=str(mark)))
     spec = algorithms.get(str(path))
@@ -156,7 +163,7 @@ def test_resolve_never_imports_the_plugin_here(tmp_path):
     spec.load()  # what validate does: checked, in a child
     pids = mark.read_text().split()
     assert pids and str(os.getpid()) not in pids
-    assert not [m for m in sys.modules if m.startswith("_grassland_outside_")]
+    assert _outside_modules() <= before
     assert algorithms.inspect_outside(spec)["contract"] == "simple"
 
 
