@@ -20,8 +20,14 @@ instance, algorithm and seed; a file without a seed gets the smallest seed no ot
 instance and algorithm has), naming both; a reference that a scored plan contradicts (a feasible
 plan restoring more than the proven optimum or upper bound, or any feasible plan of an instance
 recorded infeasible), naming the file; a reference value outside ``[0, C]``, ``C`` the sum of the
-capacities of the instance's restorable areas. The tables cover the instances that some file
-matched, not every instance given.
+capacities of the instance's restorable areas; an ``--exact-dir`` that is not a folder. The
+tables cover the instances that some file matched, not every instance given.
+
+``score`` scores plans, it does not re-optimise them: the paths table's shortest plan is the
+shortest tour among the files with its own re-scored allocation (a campaign report gives that
+tour its exact allocation, a dynamic programme of minutes at N = 200), so the cost is reading,
+re-scoring and drawing. When every file is refused, no table is written: the runs are stored as
+failed and counted (exit 1).
 """
 
 from __future__ import annotations
