@@ -95,6 +95,11 @@ LONG_CROSS_CHECKS = (
     "tests/app/test_sources.py::test_compare_instances_flag",
     "tests/formulations/test_unseen_families.py::test_labelling_equals_brute_force_at_n6[hard]",
     "tests/heuristics/test_cooperative.py::test_quality_against_proven_optima[small-s800-n7-i2]",
+    # whole field missions, 3-5 s each quiet: the quick loop keeps the worked example end to end
+    # and the unit tests of the model, trips, wind and mission items
+    "tests/field/test_cli.py::test_profile_file_from_the_examples",
+    "tests/field/test_cli.py::test_unseen_generated_site",
+    "tests/field/test_physics.py::test_wind_plan_reports_tolerable_wind",
 )
 
 

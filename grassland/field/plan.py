@@ -161,9 +161,12 @@ def plan_command(args: argparse.Namespace) -> int:
     memory = _check_flags(args)
     from . import guard
 
+    # the inputs are read and checked here, before the algorithm's kernels are loaded for the
+    # guarded child: a bad file is refused in a fraction of a second, not after the warm-up
+    inputs = _read_inputs(args)
     try:
         files, report = guard.run(
-            lambda: _compute(args), args.time_limit, memory, what="field plan",
+            lambda: _compute(args, inputs), args.time_limit, memory, what="field plan",
             warm=args.algorithm, passthrough=(_NoPlan,),
         )  # fmt: skip
     except _NoPlan as exc:
@@ -175,7 +178,7 @@ def plan_command(args: argparse.Namespace) -> int:
     return 0
 
 
-def _compute(args: argparse.Namespace) -> tuple[dict[str, bytes], str]:
+def _compute(args: argparse.Namespace, inputs: _Inputs) -> tuple[dict[str, bytes], str]:
     """Everything but the writing: read, plan and render (in the guarded process)."""
     import contextlib
     import io
@@ -187,7 +190,7 @@ def _compute(args: argparse.Namespace) -> tuple[dict[str, bytes], str]:
     say = _progress(args)
     limit = None if args.time_limit is None else PLAN_SHARE * args.time_limit
     with budget.limits(time_limit=limit):
-        plans, outcome = _plan(args, say, start)
+        plans, outcome = _plan(args, inputs, say, start)
     files, outcome = _render(outcome)
     if outcome.no_map and say is not None:
         say(f"time limit: the maps of {len(outcome.no_map)} trips were not drawn")
@@ -202,12 +205,12 @@ def _compute(args: argparse.Namespace) -> tuple[dict[str, bytes], str]:
 PLAN_SHARE = 0.6
 
 
-def _plan(args: argparse.Namespace, say: Any, start: float) -> tuple[list[TripPlan], _Outcome]:
-    """Read, pack and plan (under the planning share of the time limit)."""
-    import time
+#: The profile, the site as planned (no-fly zones cut out), the no-fly zones and the site as read
+_Inputs = tuple[Any, Any, Any, Any]
 
-    from grassland.core import budget
 
+def _read_inputs(args: argparse.Namespace) -> _Inputs:
+    """The profile, the site and the no-fly zones, read and checked (InputError on bad input)."""
     profile = load_profile(args.uav)
     base = parse_base(args.base)
     site = read_site(args.areas, base, profile.circle_radius_m)
@@ -217,6 +220,17 @@ def _plan(args: argparse.Namespace, say: Any, start: float) -> tuple[list[TripPl
 
         nofly = read_no_fly(args.no_fly, site)
         raw_site, site = site, apply_no_fly(site, nofly)
+    return profile, site, nofly, raw_site
+
+
+def _plan(args: argparse.Namespace, inputs: _Inputs, say: Any,
+          start: float) -> tuple[list[TripPlan], _Outcome]:  # fmt: skip
+    """Pack and plan (under the planning share of the time limit)."""
+    import time
+
+    from grassland.core import budget
+
+    profile, site, nofly, raw_site = inputs
     speed, from_deg = args.wind_parsed
     if profile.max_wind_m_s is not None and speed > profile.max_wind_m_s:
         check_limits(FieldModel(site, profile))  # the other limits first, then the wind's line

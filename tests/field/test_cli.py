@@ -16,7 +16,7 @@ import pytest
 from shapely.geometry import Point, shape
 
 from grassland import evaluate, read_instance
-from grassland.app.cli import main
+from grassland.cli import main
 from grassland.core.solution import read_plan
 from grassland.field.mission import (
     MAV_CMD_NAV_LAND,

@@ -10,7 +10,7 @@ import pytest
 import shapely
 from shapely.geometry import LineString, Point, shape
 
-from grassland.app.cli import main
+from grassland.cli import main
 from grassland.field.geo import read_site
 from grassland.field.nofly import NoFly, apply_no_fly, read_no_fly
 

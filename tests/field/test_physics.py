@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from grassland import UAV, Seeding, evaluate
-from grassland.app.cli import main
+from grassland.cli import main
 from grassland.field.geo import read_site
 from grassland.field.model import (
     FieldModel,

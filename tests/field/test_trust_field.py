@@ -16,7 +16,7 @@ import pytest
 from pyproj import Transformer
 
 from grassland import InputError, evaluate
-from grassland.app.cli import main
+from grassland.cli import main
 from grassland.field.geo import (
     choose_crs,
     circular_mean_lon,
