@@ -29,7 +29,7 @@ SEED_LIMIT = 2**63
 MAX_TIME_LIMIT = 1e7
 #: Runs per instance in a campaign, worker processes.
 MAX_RUNS = 100_000
-MAX_JOBS = 256
+MAX_JOBS = 100_000
 #: Integer algorithm parameters (generations, population, ...) and threads.
 MAX_INT_PARAM = 10**9
 MAX_THREADS = 256

@@ -315,8 +315,10 @@ CASES += [
 
 # --- --jobs and -q -----------------------------------------------------------------------------
 CASES += [
-    Case("jobs", "--jobs 1000", [*_compare("greedy"), "--jobs", "1000"], 2,
-         r"--jobs: must be an integer in \[1, 256\], got 1000"),
+    Case("jobs", "--jobs 1000 is capped", [*_compare("greedy"), "--jobs", "1000"], 0,
+         r"--jobs 1000 capped at \d+: \d+ usable core"),
+    Case("jobs", "--jobs 0", [*_compare("greedy"), "--jobs", "0"], 2,
+         r"--jobs: must be an integer in \[1, 100000\], got 0"),
     Case("jobs", "--jobs 200 is capped", [*_compare("greedy"), "--jobs", "200"], 0,
          r"--jobs 200 capped at \d+: \d+ usable core"),
     Case("quiet", "-q solve keeps the result line", ["-q", *_solve("greedy")], 0,

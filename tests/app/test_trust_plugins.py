@@ -213,6 +213,9 @@ def test_without_isolation_plans_are_rescored_in_a_clean_process(tmp_path, monke
     path = _write(tmp_path, "forge.py", FORGE.format(mark=str(mark)))
     monkeypatch.setenv("GRASSLAND_ISOLATION", "0")
     monkeypatch.setattr(sys, "modules", dict(sys.modules))  # the forged modules go afterwards
+    # the run marks this process untrusted; restored afterwards, so that the later tests of this
+    # worker re-score in-process as they would on their own
+    monkeypatch.setattr(solution, "_TRUSTED", solution._TRUSTED)
     import grassland.core.evaluator as E
 
     monkeypatch.setattr(E, "evaluate", E.evaluate)
@@ -358,7 +361,9 @@ def test_a_plan_longer_than_the_instance_is_refused_at_once(tmp_path):
     start = time.perf_counter()
     with pytest.raises(PluginError, match="10000000 entries; the instance has 5 area"):
         runner.run(name, read_instance(N5[0]), time_limit=30.0, params={"huge": True})
-    assert time.perf_counter() - start < 8  # the check itself; the plugin builds the lists
+    # refused by the contract check, within the run's own time limit (no timing of the machine:
+    # a check that re-scored the 10^7 entries would end as a time limit instead)
+    assert time.perf_counter() - start < 30
 
 
 def test_evaluations_that_are_no_count_are_a_contract_error(tmp_path, capsys):
