@@ -15,9 +15,10 @@ re-scored like every other plan.
 What the suite guarantees (docs/plugins.md, "Outside programs"):
 
 - **The time limit is enforced**: with ``--time-limit T`` the program is killed ``T + grace``
-  seconds after it started (``grace`` defaults to 5; a ``timeout`` parameter sets the limit
-  outright). The wait is on the process, not on its pipes: a program that exits while a child of
-  it still holds stdout or stderr does not hold up the run.
+  seconds after it started (``grace`` defaults to half the command's slack, ``max(0.05 T,
+  0.5 s)``, so that the command keeps its promise of ``T + max(10 % of T, 1 s)``; a ``timeout``
+  parameter sets the limit outright). The wait is on the process, not on its pipes: a program
+  that exits while a child of it still holds stdout or stderr does not hold up the run.
 - **Nothing outlives the run**, however it ends (normal exit, kill at the limit, an exception,
   Ctrl-C, SIGTERM of the driver): the program's process group is killed, then every process whose
   environment carries this run's marker variable (``GRASSLAND_EXEC_RUN_<hex>=1``, set for the
@@ -72,8 +73,11 @@ from grassland.core.solution import FORMAT as SOLUTION_FORMAT
 PLACEHOLDERS = ("{instance}", "{out}", "{seed}", "{time_limit}", "{max_evaluations}", "{name}")
 #: The placeholder by which a command declares that its program keeps an evaluation budget.
 BUDGET_PLACEHOLDER = "{max_evaluations}"
-#: Seconds a program may run past its time limit before it is killed.
-DEFAULT_GRACE = 5.0
+def default_grace(time_limit: float | None) -> float:
+    """Seconds a program may run past its time limit before it is killed: half the slack
+    ``max(10 % of T, 1 s)`` the command may take past ``T`` (the rest is for reading and
+    re-scoring its plan); 5 s when there is no time limit (only ``timeout`` can kill then)."""
+    return 5.0 if time_limit is None else 0.5 * max(0.1 * time_limit, 1.0)
 #: The largest solution file read (the limit of every instance and solution file).
 MAX_OUTPUT_BYTES = MAX_FILE_BYTES
 #: Bytes of the program's stderr kept for the error message (the last ones).
@@ -464,7 +468,7 @@ def solve(
     seed: int,
     time_limit: float | None,
     command: str,
-    grace: float = DEFAULT_GRACE,
+    grace: float | None = None,
     timeout: float | None = None,
     max_evaluations: int | None = None,
     **unknown: Any,
@@ -483,7 +487,7 @@ def solve(
             f"exec: unknown parameter(s) {', '.join(sorted(unknown))}; an exec: program takes "
             f"{' and '.join(PARAMS)} (pass other settings in the command)"
         )
-    grace = _seconds("grace", grace, zero=True)
+    grace = default_grace(time_limit) if grace is None else _seconds("grace", grace, zero=True)
     timeout = None if timeout is None else _seconds("timeout", timeout, zero=False)
     limit = timeout if timeout is not None else (None if time_limit is None else time_limit + grace)
     argv0 = _argv(command)[0]
