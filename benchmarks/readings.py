@@ -613,13 +613,13 @@ def claim_verdicts(claims_md: str) -> dict[tuple[str, str], str]:
         if line.startswith("## "):
             section = ""
             continue
-        m = re.match(r"Verdict: \*\*(\w+)\*\*", line)
+        m = re.match(r"Verdict: \*\*([a-z ]+)\*\*", line)
         if m and section:
             out[(section, "")] = m.group(1)
             continue
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if section in ("noncooperative", "mrels", "improvement") and len(cells) > 2:
-            m = re.fullmatch(r"\*\*(\w+)\*\*", cells[-1])
+            m = re.fullmatch(r"\*\*([a-z ]+)\*\*", cells[-1])
             if m:
                 out[(section, cells[0])] = m.group(1)
     return out

@@ -100,6 +100,7 @@ LONG_CROSS_CHECKS = (
     "tests/field/test_cli.py::test_profile_file_from_the_examples",
     "tests/field/test_cli.py::test_unseen_generated_site",
     "tests/field/test_physics.py::test_wind_plan_reports_tolerable_wind",
+    "tests/app/test_first_day_paper_baseline.py::test_a_plugin_against_the_shipped_paper_runs",
 )
 
 

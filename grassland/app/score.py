@@ -305,7 +305,7 @@ def command(args: argparse.Namespace) -> int:
     from grassland.app.records import RunRecord
     from grassland.app.report.load import Campaign
     from grassland.app.report.names import ordered
-    from grassland.app.report.readme import all_figures, files_section
+    from grassland.app.report.readme import all_figures, drop_missing_figures, files_section
     from grassland.app.report.render import to_markdown, write_table
     from grassland.app.report.tables import build_tables
     from grassland.app.store import Store
@@ -385,6 +385,7 @@ def command(args: argparse.Namespace) -> int:
         fig_dir = args.out_dir / "figures"
         written += figures.write_all(camp, fig_dir)
         written += anytime_figures.write_all(frame, instances, refs, fig_dir, algorithms=names)
+        drop_missing_figures(args.out_dir)  # the README lists only the figures drawn
     if not quiet:
         ok = int((frame["status"] == "ok").sum()) if len(frame) else 0
         print(f"scored {ok} plan(s) from {len(sols)} file(s); wrote {len(written)} table/figure "

@@ -75,7 +75,10 @@ def test_verdicts_hold_mix_and_fail():
     assert stats.verdict(tests, "chapbilm", "ha-pbil", both, "all") == "mixed"  # 600: a tie
     assert stats.verdict(tests, "chapbilm", "ha-pbil", ["600x600"], "600x600") == "fails"
     claims = Claims(c)
-    assert claims.verdicts["noncooperative"] == "mixed"  # holds for HA-PBILM, mixed for HA-PBIL
+    # four of the six noncooperative variants did not run: not tested, the two comparisons made
+    # still shown (holds for HA-PBILM is "consistent" on two layouts, mixed for HA-PBIL)
+    assert claims.verdicts["noncooperative"] == "not tested"
+    assert [c.verdict for c in claims.j.of("noncooperative")] == ["consistent", "mixed"]
     assert combine(["holds", "holds"]) == "holds" and combine(["fails"]) == "fails"
     assert combine([]) == "mixed" and combine(["holds", "fails"]) == "mixed"
 

@@ -230,9 +230,9 @@ def test_figures_are_written(setup, tmp_path):
 
 def test_embed_in_readme_replaces_only_the_marked_block(tmp_path: Path) -> None:
     results = tmp_path / "results"
-    (results / "camp").mkdir(parents=True)
-    (results / "camp" / "README.md").write_text(
-        "## Campaign `camp`\n\nheadline [tables/](tables/).\n\n### Summary per algorithm\n\n"
+    (results / "small-n8").mkdir(parents=True)
+    (results / "small-n8" / "README.md").write_text(
+        "## Campaign `small-n8`\n\nheadline [tables/](tables/).\n\n### Summary per algorithm\n\n"
         "| a |\n|---|\n| 1 |\n\n### Other\n\nnot shown\n"
     )
     readme = tmp_path / "README.md"
@@ -241,7 +241,7 @@ def test_embed_in_readme_replaces_only_the_marked_block(tmp_path: Path) -> None:
     text = readme.read_text()
     assert text.startswith("intro\n") and text.endswith("\ntail\n") and "old" not in text
     assert "#### Summary per algorithm" in text and "| 1 |" in text
-    assert "not shown" not in text and "[tables/](results/camp/tables/)" in text
+    assert "not shown" not in text and "[tables/](results/small-n8/tables/)" in text
     plain = tmp_path / "PLAIN.md"
     plain.write_text("no markers\n")
     assert not embed_in_readme(plain, results) and plain.read_text() == "no markers\n"

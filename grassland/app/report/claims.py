@@ -41,6 +41,7 @@ import pandas as pd
 from tabulate import tabulate
 
 from grassland.app import paper_numbers
+from grassland.app.paper_numbers import CHAILS_EXCEPT  # section 5.2's exception (500, 900)
 from grassland.app.report.names import (
     LABELS,
     LOCAL_SEARCH_PAIRS,
@@ -59,8 +60,6 @@ from grassland.app.report.stats import (
     wilcoxon,
 )
 
-#: The paper's exception for CHAILS (section 5.2: "except for the 500 x 500 and 900 x 900").
-CHAILS_EXCEPT = (500, 900)
 #: Factor within which our improvement must lie of the paper's for claim 5.
 FACTOR = 2.0
 #: The claims, as the summary tables name them.
