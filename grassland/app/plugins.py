@@ -200,10 +200,15 @@ def _import_file(path: Path) -> Any:
     if str(path.parent) not in sys.path:  # so the file can import its neighbours
         sys.path.append(str(path.parent))
     sys.modules[key] = module
+    # no __pycache__ beside the user's file (nor beside what it imports as it loads): the suite
+    # leaves nothing in a plugin's folder, whatever PYTHONDONTWRITEBYTECODE says
+    dont_write, sys.dont_write_bytecode = sys.dont_write_bytecode, True
     try:
         loader_spec.loader.exec_module(module)
     except BaseException:
         del sys.modules[key]
         raise
+    finally:
+        sys.dont_write_bytecode = dont_write
     return module
 

@@ -284,7 +284,7 @@ FLAG_CASES = [
     ("compare: runs 0", compare_with("--runs", "0", "--algorithms", "greedy"),
      r"--runs: must be an integer in \[1, 100000\]"),
     ("compare: jobs 0", compare_with("--jobs", "0", "--algorithms", "greedy"),
-     r"--jobs: must be an integer in \[1, 256\]"),
+     r"--jobs: must be an integer in \[1, 100000\]"),
     ("compare: jobs 10**6", compare_with("--jobs", str(10**6), "--algorithms", "greedy"),
      "--jobs: must be an integer in"),
     ("compare: seed -5", compare_with("--seed", "-5", "--algorithms", "greedy"),
