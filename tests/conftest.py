@@ -101,6 +101,11 @@ LONG_CROSS_CHECKS = (
     "tests/field/test_cli.py::test_unseen_generated_site",
     "tests/field/test_physics.py::test_wind_plan_reports_tolerable_wind",
     "tests/app/test_first_day_paper_baseline.py::test_a_plugin_against_the_shipped_paper_runs",
+    # outside probes through a fresh `grassland` or `python -m benchmarks...` process per case
+    # (34 and 17 cases, 0.6-1 s of CPU each): the refusals they drive are unit-tested in-process
+    # by test_probe.py's 621 cases and test_cli_fuzz.py; CI runs the probes in make test-slow
+    "tests/app/test_probe_2026.py::test_probe_2026",
+    "tests/app/test_probe_limits.py::test_benchmark_entry_points_refuse_bad_input_in_one_line",
 )
 
 
