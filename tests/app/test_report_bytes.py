@@ -94,7 +94,9 @@ def test_claims_verdicts_follow_from_the_gaps_table(first, tmp_path):
     (tmp_path / "gaps.csv").write_bytes(first["tables/gaps.csv"])
     expected = recompute(*means_of_gaps(tmp_path / "gaps.csv"))
     rows = shown(first["claims.md"].decode())
-    assert [r[2] for r in rows] == [expected[k] for k in KEYS if k in expected]
+    # a claim whose algorithms did not all run reads "not tested (X, Y did not run)"
+    verdicts = [r[2].split(" (", 1)[0] for r in rows]
+    assert verdicts == [expected[k] for k in KEYS if k in expected]
 
 
 def test_records_of_the_store_keep_their_evaluation_counts(mini):
