@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import stat
 from pathlib import Path
 from typing import Any
@@ -384,8 +385,9 @@ def test_guard_kills_at_the_hard_stop() -> None:
 
 
 def test_until_done_honours_the_time_limit_with_progress(tmp_path: Path) -> None:
-    """Many circles, a short limit: a complete plan (fast policy past the rollout's share) or one
-    line; a line per trip on stderr, none with -q."""
+    """Many circles, a short limit: a complete plan or one line; progress lines on stderr (the
+    packing engine plans every trip at once: one line for the plan, one for the files), none
+    with -q."""
     import subprocess
     import sys
     import time
@@ -402,12 +404,12 @@ def test_until_done_honours_the_time_limit_with_progress(tmp_path: Path) -> None
     if done.returncode == 0:
         summary = json.loads((tmp_path / "o" / "plan.json").read_text())
         assert summary["totals"]["restored"] == summary["totals"]["capacity"]
-        assert "trip 1:" in done.stderr
+        assert re.search(r"plan: \d+ trips \(lower bound \d+\)", done.stderr), done.stderr
     else:
         assert done.stderr.strip().splitlines()[-1].startswith("grassland: run failed:")
     quiet = subprocess.run([*cmd, "-q", "--out-dir", str(tmp_path / "q")], capture_output=True,
                            text=True, timeout=120)  # fmt: skip
-    assert "trip 1:" not in quiet.stderr
+    assert "plan:" not in quiet.stderr and "site packed" not in quiet.stderr
 
 
 def test_outputs_have_the_umask_modes_and_no_staging_left(
