@@ -22,21 +22,14 @@ from grassland.formulations.ngroute import (
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import read_instance
-from tests.formulations.test_frontier import QUICK, ROOT, _references
+from tests.formulations.test_frontier import QUICK, ROOT, _references, _walk_value
 
 UNITS_QUICK = dict(neighbours=5, rounds=2, dssr_rounds=1)
 
 
 def _energy(inst, walk: list[tuple[int, int]]) -> float:  # type: ignore[no-untyped-def]
-    """The energy of a walk priced exactly as the evaluator prices a plan."""
-    load = sum(inst.q[a] * s for a, s in walk)
-    e = sum(inst.unit_energy[a] * s for a, s in walk)
-    prev = 0
-    for a, s in walk:
-        e += inst.k * inst.dist[prev, a + 1] * (inst.mass + load) ** 1.5
-        load -= inst.q[a] * s
-        prev = a + 1
-    return float(e + inst.k * inst.dist[prev, 0] * inst.mass**1.5)
+    """The energy of a walk priced exactly as the evaluator prices a plan (``E - 0 U``)."""
+    return _walk_value(inst, walk, 0.0)
 
 
 def test_plan_load_top_holds_every_plan_of_at_most_that_many_units() -> None:
