@@ -16,9 +16,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.collections import EllipseCollection  # noqa: E402
+from matplotlib.collections import EllipseCollection, PolyCollection  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.patches import Polygon  # noqa: E402
 
 from .mission import TripPlan  # noqa: E402
 from .model import FieldModel  # noqa: E402
@@ -31,23 +30,29 @@ def _rings(geom: object) -> list[np.ndarray]:
     return [np.asarray(p.exterior.coords) for p in polys]
 
 
-def plot_areas(ax: Axes, model: FieldModel) -> None:
-    """Area outlines, shaded by degradation; skipped areas hatched; ids at the seeding centres."""
+def plot_areas(ax: Axes, model: FieldModel, labels: frozenset[int] | None = None) -> None:
+    """Area outlines, shaded by degradation; skipped areas hatched; ids at the seeding centres
+    (of every area, or of the area indices in ``labels``). One collection per kind, not a patch
+    per area: on a 200-area site 24 maps of 200 patches and labels were most of the command."""
     skipped = dict(model.skipped)
     cmap = plt.get_cmap("YlOrBr")
-    for a in model.site.areas:
-        for ring in _rings(a.polygon):
-            ax.add_patch(
-                Polygon(
-                    ring,
-                    closed=True,
-                    facecolor=cmap(0.15 + 0.7 * a.degradation),
-                    edgecolor="0.35",
-                    lw=0.8,
-                    alpha=0.55,
-                    hatch="//" if a.id in skipped else None,
-                )  # fmt: skip
-            )
+    for hatched in (False, True):
+        rings, faces = [], []
+        for a in model.site.areas:
+            if (a.id in skipped) != hatched:
+                continue
+            for ring in _rings(a.polygon):
+                rings.append(ring)
+                faces.append(cmap(0.15 + 0.7 * a.degradation))
+        if rings:
+            ax.add_collection(
+                PolyCollection(rings, closed=True, facecolors=faces, edgecolors="0.35",
+                               linewidths=0.8, alpha=0.55, hatch="//" if hatched else None),
+                autolim=False,
+            )  # fmt: skip
+    for i, a in enumerate(model.site.areas):
+        if labels is not None and i not in labels:
+            continue
         label = f"{a.id}" + (" (skipped)" if a.id in skipped else "")
         ax.annotate(label, a.centre, xytext=(0, -11), textcoords="offset points",
                     ha="center", fontsize=7, color="0.25")  # fmt: skip
@@ -57,6 +62,8 @@ def plot_circles(ax: Axes, circles: np.ndarray, r: float, colour: object, alpha:
     """Discs of radius ``r`` metres at ``circles`` (one collection in data units: a site of
     a thousand circles on 24 maps would spend most of the command building patch objects)."""
     xy = np.asarray(circles, dtype=float).reshape(-1, 2)
+    if not len(xy):
+        return
     ax.add_collection(
         EllipseCollection(
             widths=2.0 * r,
@@ -68,15 +75,14 @@ def plot_circles(ax: Axes, circles: np.ndarray, r: float, colour: object, alpha:
             facecolor=colour,
             edgecolor="none",
             alpha=alpha,
-        )  # fmt: skip
+        ),  # fmt: skip
+        autolim=False,  # the frame sets the limits
     )
 
 
 def plot_trip(ax: Axes, model: FieldModel, plan: TripPlan, colour: object, label: str) -> None:
     """Arrows along the trip's legs (seeding centres), the visit order, its circles."""
-    r = model.profile.circle_radius_m
-    for stop in plan.stops:
-        plot_circles(ax, stop.circles, r, colour, 0.75)
+    plot_circles(ax, _trip_circles([plan]), model.profile.circle_radius_m, colour, 0.75)
     # plain (x, y) tuples: matplotlib's stubs type annotate's points as tuple[float, float]
     origin = (0.0, 0.0)
     pts: list[tuple[float, float]] = [origin]
@@ -89,6 +95,12 @@ def plot_trip(ax: Axes, model: FieldModel, plan: TripPlan, colour: object, label
     for k, p in enumerate(pts[1:-1], start=1):
         ax.annotate(f"{label}{k}", p, ha="center", va="center", fontsize=8, color="white",
                     bbox={"boxstyle": "circle,pad=0.25", "fc": colour, "ec": "none"})  # fmt: skip
+
+
+def _trip_circles(plans: Sequence[TripPlan]) -> np.ndarray:
+    """The centres of every circle of ``plans``, one array (one collection to draw)."""
+    parts = [np.asarray(s.circles, dtype=float).reshape(-1, 2) for p in plans for s in p.stops]
+    return np.vstack(parts) if parts else np.zeros((0, 2))
 
 
 def _nice_length(span: float) -> float:
@@ -127,17 +139,20 @@ def _frame(ax: Axes, model: FieldModel) -> None:
 def plan_figure(model: FieldModel, plans: Sequence[TripPlan], focus: int | None = None) -> Figure:
     """The map of one trip (``focus`` = its number) or of every trip (``focus`` None)."""
     fig, ax = plt.subplots(figsize=(8, 7))
-    plot_areas(ax, model)
+    # a trip's map labels its own areas: the other ids of a large site are only clutter there
+    own = None if focus is None else frozenset(
+        s.area for p in plans if p.number == focus for s in p.stops)  # fmt: skip
+    plot_areas(ax, model, own)
     r = model.profile.circle_radius_m
+    if focus is not None:  # other trips' circles, faint, so the operator sees what is sown
+        others = _trip_circles([p for p in plans if p.number != focus])
+        plot_circles(ax, others, r, "0.35", 0.45)
     for plan in plans:
         colour = _COLOURS((plan.number - 1) % 10)
         if focus is None:
             plot_trip(ax, model, plan, colour, f"{plan.number}.")
         elif plan.number == focus:
             plot_trip(ax, model, plan, colour, "")
-        else:  # other trips' circles, faint, so the operator sees what is already sown
-            for stop in plan.stops:
-                plot_circles(ax, stop.circles, r, "0.35", 0.45)
     _frame(ax, model)
     plot_scale_bar(ax)
     p = model.profile
