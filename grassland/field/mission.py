@@ -46,7 +46,7 @@ import shapely
 from grassland import Evaluation, InputError, Instance, evaluate
 
 from .geo import split_antimeridian
-from .model import FieldModel, Flown, flown_energy, wind_vector
+from .model import FieldModel, Flown, flown_energy, flown_totals
 from .trips import Trip
 
 PLAN_FORMAT = "grassland-field-plan/1"
@@ -182,16 +182,12 @@ def tolerable_wind(model: FieldModel, stops: Sequence[tuple[np.ndarray, float]])
     p = model.profile
     top = p.max_wind_m_s if p.max_wind_m_s is not None else p.cruise_speed_m_s
 
-    order = list(WIND_DIRECTIONS)
+    rad = np.radians(np.asarray(WIND_DIRECTIONS, dtype=float) + 180.0)
+    to = np.column_stack([np.sin(rad), np.cos(rad)])  # where each wind blows to, unit vectors
 
     def fits(w: float) -> bool:
-        if w == 0.0:  # calm air: one direction is all of them
-            return flown_energy(p, stops, None, model.router).total_j <= p.usable_energy_j
-        for k, d in enumerate(order):
-            if flown_energy(p, stops, wind_vector(w, d), model.router).total_j > p.usable_energy_j:
-                order.insert(0, order.pop(k))  # the next, nearby speeds fail there first
-                return False
-        return True
+        winds = np.zeros((1, 2)) if w == 0.0 else w * to  # calm air: one direction is all
+        return bool((flown_totals(p, stops, winds, model.router) <= p.usable_energy_j).all())
 
     if not fits(0.0):
         return 0.0

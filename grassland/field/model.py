@@ -351,6 +351,76 @@ def flown_energy(
     return Flown(transit, hops, sowing, photo, time_s)
 
 
+def flown_totals(
+    p: UAVProfile,
+    stops: Sequence[tuple[np.ndarray, float]],
+    winds: np.ndarray,
+    router: Any = None,
+) -> np.ndarray:
+    """:func:`flown_energy`'s ``total_j`` for each wind vector of ``winds`` (k, 2) at once: the
+    path and its routes are built once, then every segment's ground speed is taken for every
+    wind as arrays (the tolerable-wind search tries 36 directions per speed; a Python move per
+    circle and direction was most of a 200-patch plan's CPU)."""
+    winds = np.asarray(winds, dtype=float).reshape(-1, 2)
+    load = sum(len(c) * q for c, q in stops)
+    fixed = 0.0  # sowing and photo: the wind does not change them
+    seg_d: list[float] = []
+    seg_u: list[np.ndarray] = []
+    seg_power: list[float] = []
+    seg_stopgo: list[bool] = []
+    routed_extra = 0.0  # speeding up and braking at the two ends of a routed move
+    acc = p.accel_m_s2
+    hover = p.power_model == "hover"
+    here = np.zeros(2)
+
+    def move(to: np.ndarray, mass: float) -> None:
+        nonlocal routed_extra
+        via = [] if router is None else router.route(here, to)
+        pts = [here, *via, to]
+        power = p.power_w(mass)
+        for a, b in zip(pts[:-1], pts[1:], strict=True):
+            d = float(np.hypot(*(b - a)))
+            if d == 0.0:
+                continue
+            seg_d.append(d)
+            seg_u.append((b - a) / d)
+            seg_power.append(power)
+            seg_stopgo.append(acc is not None and len(pts) == 2)
+        if acc is not None and len(pts) > 2:
+            routed_extra += power * p.cruise_speed_m_s / acc
+
+    for circles, q in stops:
+        for c in np.asarray(circles, dtype=float):
+            move(c, p.mass_kg + load)
+            here = c
+            ts = q * p.seeding_time_s_per_kg
+            if hover:
+                fixed += _power_integral(p, p.mass_kg + load, p.mass_kg + load - q) * ts
+                fixed += p.power_w(p.mass_kg + load - q) * p.photo_time_s
+            else:
+                fixed += p.seeding_energy_j_per_kg * q + p.photo_energy_j
+            load = max(0.0, load - q)
+    move(np.zeros(2), p.mass_kg + load)
+    if not seg_d:
+        return np.full(len(winds), fixed + routed_extra)
+    d = np.asarray(seg_d)
+    u = np.asarray(seg_u)
+    v = p.cruise_speed_m_s
+    along = winds @ u.T  # (k, segments)
+    cross = winds[:, :1] * u[:, 1] - winds[:, 1:] * u[:, 0]
+    room = v * v - cross * cross
+    g = np.where(room > 0.0, along + np.sqrt(np.maximum(room, 0.0)), 0.0)
+    bad = (g <= 0.0).any(axis=1)
+    g = np.where(g > 0.0, g, 1.0)
+    t = d / g
+    if acc is not None:
+        stopgo = np.asarray(seg_stopgo)
+        t = np.where(stopgo & (d >= g * g / acc), t + g / acc, t)
+        t = np.where(stopgo & (d < g * g / acc), 2.0 * np.sqrt(d / acc), t)
+    total = t @ np.asarray(seg_power) + routed_extra + fixed
+    return np.where(bad, math.inf, total)
+
+
 def si_energy(
     profile: UAVProfile,
     legs_m: Sequence[float],

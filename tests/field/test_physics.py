@@ -15,6 +15,7 @@ from grassland.field.geo import read_site
 from grassland.field.model import (
     FieldModel,
     flown_energy,
+    flown_totals,
     ground_speed,
     seed_cap_kg,
     wind_vector,
@@ -87,6 +88,31 @@ def test_ground_speed_and_wind_cost() -> None:
     calm = flown_energy(T40, [(circles, 0.2)]).total_j
     wind = flown_energy(T40, [(circles, 0.2)], wind_vector(4.0, 90.0)).total_j
     assert wind > calm  # out and back along the wind costs more than calm air
+
+
+@pytest.mark.parametrize("routed", [False, True])
+def test_flown_totals_equal_flown_energy_in_every_wind(routed: bool) -> None:
+    # the vectorised costing of the tolerable-wind search against the per-move one, with a
+    # no-fly square in the way of the first leg (routed moves) or none; 12 kt crosswinds and
+    # above the cruise speed (a leg it cannot fly: infinite energy) included
+    import shapely
+
+    from grassland.field.nofly import NoFly
+
+    router = NoFly([], shapely.box(140.0, -20.0, 160.0, 20.0).buffer(5.0)) if routed else None
+    rng = np.random.default_rng(4)
+    stops = [(np.array([[300.0, 0.0], [308.0, 0.0], [308.0, 8.0]]), 0.25),
+             (rng.uniform(-400, 400, (6, 2)), 0.4)]  # fmt: skip
+    winds = [np.zeros(2)] + [wind_vector(s, d) for s in (2.0, 5.5, 9.0) for d in (0, 95, 230)]
+    got = flown_totals(T40, stops, np.array(winds), router)
+    want = [flown_energy(T40, stops, w, router).total_j for w in winds]
+    assert np.isinf(got[-1]) == np.isinf(want[-1])
+    finite = np.isfinite(want)
+    assert finite.sum() >= 7
+    assert np.allclose(got[finite], np.array(want)[finite], rtol=1e-12)
+    assert np.all(np.isinf(got[~finite]))
+    if routed:
+        assert router is not None and router.route(np.zeros(2), stops[0][0][0])
 
 
 def test_core_energy_and_feasibility_in_the_wind(model: FieldModel) -> None:
