@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 from grassland.core import budget
+from grassland.core.evaluator import energy_batch
 from grassland.core.instance import Instance
 
 #: Bytes the dynamic programme holds per candidate label while it filters a stage (the label
@@ -377,6 +378,4 @@ def _exact_dp(
 def min_energy(inst: Instance, tour: np.ndarray) -> float:
     """Energy of ``tour`` with ``sigma = 1`` everywhere: the cheapest plan on that tour."""
     tour = np.asarray(tour, dtype=np.int64)
-    from grassland.core.evaluator import energy_batch
-
     return float(energy_batch(inst, tour, np.ones((1, tour.size)))[0])

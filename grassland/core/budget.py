@@ -15,6 +15,10 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from typing import Any
 
+import numpy as np
+
+from grassland.core.evaluator import evaluate
+
 _DEADLINE: ContextVar[float | None] = ContextVar("grassland_deadline", default=None)
 _MEMORY: ContextVar[int | None] = ContextVar("grassland_memory", default=None)
 #: Where :func:`publish` sends a run's plan so far (set by the guarded run's child process).
@@ -149,10 +153,6 @@ def publish_sigma_one(inst: Any, tour: Any) -> None:
     as soon as it has a tour, before an allocation that may not finish in time."""
     if not publishing_active() or tour is None:
         return
-    import numpy as np
-
-    from grassland.core.evaluator import evaluate
-
     sigma = np.ones(len(tour), dtype=np.int64)
     if evaluate(inst, np.asarray(tour, dtype=np.int64), sigma).feasible:
         publish(tour, sigma)

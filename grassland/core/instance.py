@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from grassland.core.errors import InputError
+from grassland.core.io import atomic_write_text, loads_strict, read_text
 
 FORMAT = "grassland-instance/1"
 
@@ -492,8 +493,6 @@ def instance_to_dict(inst: Instance) -> dict[str, Any]:
 
 def parse_instance(text: str, source: str = "<string>") -> Instance:
     """Parse instance JSON text; errors are :class:`InputError` naming ``source``."""
-    from grassland.core.io import loads_strict
-
     data = loads_strict(text, source)
     try:
         return instance_from_dict(data)
@@ -529,8 +528,6 @@ def check_regular_file(path: str | Path, what: str = "instance file") -> None:
 
 def read_instance(path: str | Path) -> Instance:
     """Read and validate an instance file (a regular file: :func:`check_regular_file`)."""
-    from grassland.core.io import read_text
-
     check_regular_file(path)
     return parse_instance(read_text(path, MAX_FILE_BYTES), str(path))
 
@@ -541,6 +538,4 @@ def dumps_instance(inst: Instance) -> str:
 
 def write_instance(inst: Instance, path: str | Path) -> None:
     """Write ``inst`` atomically."""
-    from grassland.core.io import atomic_write_text
-
     atomic_write_text(path, dumps_instance(inst))

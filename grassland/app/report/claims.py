@@ -49,6 +49,7 @@ from grassland.app.report.names import (
     label,
     ordered,
 )
+from grassland.app.report.render import to_csv
 from grassland.app.report.stats import (
     ALPHA,
     beats_verdict,
@@ -56,9 +57,11 @@ from grassland.app.report.stats import (
     combine_verdicts,
     exception_verdict,
     holm,
+    layout_of,
     least_p,
     wilcoxon,
 )
+from grassland.app.report.tables import gap_table, paths_table, summary_table
 
 #: Factor within which our improvement must lie of the paper's for claim 5.
 FACTOR = 2.0
@@ -167,8 +170,6 @@ def means_from_gaps(gaps: pd.DataFrame) -> pd.DataFrame:
     percent of the reference's upper bound U): ``U (1 - gap / 100)``. Columns ``instance``,
     ``side``, ``layout``, ``algorithm``, ``mean``, ``best``, ``lower`` (the reference's lower
     bound: the optimum, or the best plan known)."""
-    from grassland.app.report.stats import layout_of
-
     g = gaps[gaps["Instance"] != "mean"]
     rows = []
     for r in g.to_dict("records"):
@@ -842,9 +843,6 @@ class Claims:
 
 def _frames_of(c: Any) -> dict[str, pd.DataFrame]:
     """The tables a campaign's page is judged from, as their CSV files hold them."""
-    from grassland.app.report.render import to_csv
-    from grassland.app.report.tables import gap_table, paths_table, summary_table
-
     out = {}
     for name, build in (("gaps", gap_table), ("paths", paths_table), ("summary", summary_table)):
         try:
