@@ -1,4 +1,5 @@
-"""The layering contracts bite: an import planted from the core into a solver breaks the lint."""
+"""The layering contracts bite: an import planted from the core into a solver, or from any
+module of the package into the top-level ``grassland.cli``, breaks the lint."""
 
 from __future__ import annotations
 
@@ -47,6 +48,9 @@ def test_the_tree_keeps_every_contract(clean_tree: Path) -> None:
         ("formulations/milp.py", "import grassland.heuristics.ha", "Formulations never import"),
         ("heuristics/moves.py", "import ortools", "Heuristics use neither"),
         ("heuristics/ha.py", "import grassland.app.store", "Layers"),
+        ("grassland/app/store.py", "import grassland.cli", "imports grassland.cli"),
+        ("grassland/field/geo.py", "from grassland import cli", "imports grassland.cli"),
+        ("grassland/app/score.py", "import grassland.field.geo", "never imports the field"),
     ],
 )
 def test_a_planted_import_breaks_the_lint(
