@@ -48,9 +48,6 @@ def test_the_tree_keeps_every_contract(clean_tree: Path) -> None:
         ("formulations/milp.py", "import grassland.heuristics.ha", "Formulations never import"),
         ("heuristics/moves.py", "import ortools", "Heuristics use neither"),
         ("heuristics/ha.py", "import grassland.app.store", "Layers"),
-        ("grassland/app/store.py", "import grassland.cli", "imports grassland.cli"),
-        ("grassland/field/geo.py", "from grassland import cli", "imports grassland.cli"),
-        ("grassland/app/score.py", "import grassland.field.geo", "never imports the field"),
     ],
 )
 def test_a_planted_import_breaks_the_lint(
@@ -63,3 +60,22 @@ def test_a_planted_import_breaks_the_lint(
     assert out.returncode != 0
     broken = [line for line in out.stdout.splitlines() if line.endswith("BROKEN")]
     assert any(contract in line for line in broken), out.stdout
+
+
+def test_imports_of_the_top_and_of_the_field_break_their_contracts(tmp_path: Path) -> None:
+    """Planted together (one lint run): the app and the field importing ``grassland.cli``, and
+    the app importing the field; each names its contract."""
+    root = _copy_tree(tmp_path)
+    plants = {"grassland/app/store.py": "import grassland.cli",
+              "grassland/field/geo.py": "from grassland import cli",
+              "grassland/app/score.py": "import grassland.field.geo"}  # fmt: skip
+    for module, planted in plants.items():
+        path = root / module
+        path.write_text(path.read_text() + f"\n{planted}  # planted by the test\n")
+    out = _lint(root)
+    assert out.returncode != 0
+    broken = [line for line in out.stdout.splitlines() if line.endswith("BROKEN")]
+    for contract in ("imports grassland.cli", "never imports the field layer"):
+        assert any(contract in line for line in broken), out.stdout
+    for module in ("grassland.app.store", "grassland.field.geo"):
+        assert f"{module} -> grassland.cli" in out.stdout, out.stdout
