@@ -131,9 +131,17 @@ def solve(
         history.generations.append(max(best_r, 0))
         if perms is not None and not moved and not budgeted:
             break  # section 4.3: "until no further improvement can be found"
-    return _result(
+    if counter.exhausted():  # how the search ended (Result.stop)
+        stop = "budget"
+    elif time_limit is not None and time.perf_counter() - start_time >= time_limit:
+        stop = "time_limit"
+    else:
+        stop = "done"
+    result = _result(
         inst, best_tour, best_sigma, best_r, start_time, history, counter, generations, allocation
     )
+    result.stop = stop
+    return result
 
 
 def _result(

@@ -73,7 +73,8 @@ def greedy(
             stats["evaluations_unknown"] = "the growth was stopped at the time limit"
         else:
             _count(inst, tour, grow_s, stats)
-    return Result(tour=tour, sigma=alloc.sigma, runtime_s=time.perf_counter() - start, stats=stats)
+    return Result(tour=tour, sigma=alloc.sigma, runtime_s=time.perf_counter() - start, stats=stats,
+                  stop="done" if alloc.proven else "time_limit")  # fmt: skip
 
 
 def _count(inst: Instance, tour: np.ndarray, grow_s: float, stats: dict[str, object]) -> None:

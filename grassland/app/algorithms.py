@@ -145,6 +145,7 @@ def run(
 
     The run's deadline (``time_limit``) is also the budget of :mod:`grassland.core.budget`, so code
     deep inside the solver that takes no limit of its own (the exact allocation) stops with it.
+    The result's ``stop`` is the solver's own, else :func:`stop_of`.
     """
     spec = get(name)
     solver = spec.load()
@@ -152,9 +153,23 @@ def run(
     start = time.perf_counter()
     with budget.limits(time_limit):
         result = solver(inst, seed=seed, time_limit=time_limit, **kwargs)
+    elapsed = time.perf_counter() - start
     if not result.runtime_s:
-        result.runtime_s = time.perf_counter() - start
+        result.runtime_s = elapsed
+    if result.stop is None:
+        result.stop = stop_of(result, time_limit, elapsed)
     return result
+
+
+def stop_of(result: Result, time_limit: float | None, elapsed: float) -> str:
+    """How a run that returned ended, when its solver did not say (:data:`STOPS`): the exact
+    solver's ``time_limit`` or ``memory_limit`` status; ``time_limit`` for a run that returned at
+    or past its time limit (it stopped at its deadline); else ``done``."""
+    if result.exact is not None and result.exact.status in ("time_limit", "memory_limit"):
+        return result.exact.status
+    if time_limit is not None and elapsed >= time_limit:
+        return "time_limit"
+    return "done"
 
 
 _NAME = re.compile(r"^[A-Za-z][\w.+-]*$")

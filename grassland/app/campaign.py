@@ -47,18 +47,20 @@ from grassland.app.records import RunRecord
 from grassland.app.store import Store, params_key
 from grassland.app.versions import software_versions  # noqa: F401 - re-exported: its old home
 from grassland.core.errors import InputError
-from grassland.core.instance import Instance, dumps_instance, parse_instance
+from grassland.core.instance import Instance, parse_instance
 from grassland.core.solution import build_solution, rescore
 
 
 @dataclass(frozen=True)
 class Task:
-    """One run to do. Carries the instance as JSON text so that any worker, local or remote,
-    needs nothing but the installed package, and the registry entry so that an algorithm
-    registered only in the driver (a plugin, a test double) runs on workers too."""
+    """One run to do. Carries the instance in its one form, the :class:`Instance` parsed where
+    the campaign read it (it travels to workers, local or remote, and on to the run's child
+    pickled as it is: never dumped and parsed again; JSON text given here is parsed once), and
+    the registry entry so that an algorithm registered only in the driver (a plugin, a test
+    double) runs on workers too."""
 
     instance: str
-    instance_json: str
+    problem: Instance | str = field(compare=False)  # the name above identifies it
     spec: AlgorithmSpec
     seed: int
     run: int
@@ -74,6 +76,16 @@ class Task:
     #: what defines an outside algorithm besides its parameters (:func:`algorithms.run_source`);
     #: ``None`` for the built-ins
     source: Mapping[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.problem, str):  # JSON text (older callers): parsed once, here
+            object.__setattr__(self, "problem", parse_instance(self.problem, self.instance))
+
+    @property
+    def inst(self) -> Instance:
+        """The instance (parsed, if text was given, when the task was made)."""
+        assert isinstance(self.problem, Instance)
+        return self.problem
 
     @property
     def algorithm(self) -> str:
@@ -119,12 +131,11 @@ def plan_tasks(
     sources = {spec.name: algorithms.run_source(spec) for spec in specs}
     tasks = []
     for inst in instances:
-        text = dumps_instance(inst)
         for r in range(runs):
             seed = derive_seed(campaign_seed, inst.name, r)
             for spec in specs:
                 tasks.append(
-                    Task(inst.name, text, spec, seed, r, campaign_seed,
+                    Task(inst.name, inst, spec, seed, r, campaign_seed,
                          dict(params.get(spec.name, {})), time_limit, memory_limit,
                          source=sources[spec.name])
                 )  # fmt: skip
@@ -159,7 +170,7 @@ def execute(task: Task) -> RunRecord:
                 task.spec.load()  # importing its module may register it
             if algorithm not in algorithms.REGISTRY:
                 algorithms.register(task.spec)
-        inst = parse_instance(task.instance_json, inst_name)
+        inst = task.inst
         result = runner.run(
             algorithm, inst, seed=seed, time_limit=task.time_limit, params=task.params,
             memory_limit=task.memory_limit, isolate=task.isolate, persistent=True,
@@ -300,12 +311,9 @@ def _drive(
 
 def _rescored(rows: Iterable[RunRecord], tasks: Sequence[Task]) -> Iterator[RunRecord]:
     """Each row re-scored here, in the driver (which never imports outside code)."""
-    texts = {t.instance: t.instance_json for t in tasks}
-    parsed: dict[str, Instance] = {}
+    problems = {t.instance: t.inst for t in tasks}
     for row in rows:
-        if row.instance not in parsed and row.instance in texts:
-            parsed[row.instance] = parse_instance(texts[row.instance], row.instance)
-        inst = parsed.get(row.instance)
+        inst = problems.get(row.instance)
         yield row if inst is None else rescore_row(row, inst)
 
 

@@ -240,10 +240,11 @@ def _solve(args: argparse.Namespace) -> int:
     except runner.RunFailed as exc:
         if exc.kind != "memory_limit":
             raise
-        result = Result(None, None, stats={"status": "memory_limit", "error": exc.message})
+        result = Result(None, None, stats={"error": exc.message}, stop="memory_limit")
     data, ev = build_solution(inst, name, seed, result)
     write_solution(data, args.out)
-    status = f", status {data['status']}" if "status" in data else ""
+    status = (f", status {data['status']}" if "status" in data  # the exact solver's proof
+              else f", stop {data['stop']}" if data.get("stop", "done") != "done" else "")
     print(
         f"{inst.name}: {name} restored {data['restored']} "
         f"({'feasible' if data['feasible'] else 'INFEASIBLE'}{status}) -> {args.out}"

@@ -35,7 +35,7 @@ Solver = Callable[..., Result]
 #: Keys of a simple-contract return that the suite computes itself and never takes from a plugin.
 _RESERVED = {
     "format", "instance", "algorithm", "seed", "tour", "sigma", "restored", "feasible", "energy",
-    "skipped", "runtime_s", "history", "violations", "status", "upper_bound", "gap",
+    "skipped", "runtime_s", "history", "violations", "status", "upper_bound", "gap", "stop",
 }  # fmt: skip
 
 
@@ -174,7 +174,7 @@ def checked_solver(func: Callable[..., Any], name: str, contract: str) -> Solver
         if contract == "simple":
             result = result_from_dict(inst, out, f"algorithm {name!r} returned")
             if counter is not None:  # the suite's count, not the plugin's word
-                result.stats["evaluations"] = counter.calls
+                result.stats = result.stats.replace(evaluations=counter.calls)
                 if result.history is None:
                     result.history = counter.history
             return result
@@ -209,60 +209,15 @@ def _plan(inst: Instance, tour_ids: Any, sigma: Any, source: str) -> Result:
 
 
 def history_from(value: Any, source: str) -> History | None:
-    """A history from a plugin: ``[[evaluations, seconds, best], ...]`` (or ``[evaluations,
-    best]`` pairs), or the dict that :meth:`History.to_dict` writes."""
+    """A history from a plugin (:meth:`History.from_dict`: ``[[evaluations, seconds, best],
+    ...]``, ``[evaluations, best]`` pairs, or the dict :meth:`History.to_dict` writes); anything
+    else is a :class:`PluginError`."""
     if value is None:
         return None
-    generations: list[int] = []
-    if isinstance(value, Mapping):
-        gens, points, secs = value.get("generations", []), value.get("evaluations", []), None
-        if value.get("seconds") is not None:
-            secs = value["seconds"]
-        if not isinstance(gens, list) or not isinstance(points, list):
-            raise PluginError(f"{source} a history whose generations/evaluations are not lists")
-        generations = [_whole(g, f"{source} history.generations[{i}]")
-                       for i, g in enumerate(gens)]  # fmt: skip
-        if secs is not None:
-            if not isinstance(secs, list) or len(secs) != len(points):
-                raise PluginError(f"{source} history.seconds not aligned with evaluations")
-            points = [[p[0], s, p[1]] if isinstance(p, list) and len(p) == 2 else p
-                      for p, s in zip(points, secs, strict=True)]  # fmt: skip
-    elif isinstance(value, list):
-        points = value
-    else:
-        raise PluginError(f"{source} a history that is neither a list nor an object")
-    timed = [isinstance(p, list | tuple) and len(p) == 3 for p in points]
-    pairs: list[tuple[int, int]] = []
-    seconds: list[float] = []
-    for i, p in enumerate(points):
-        where = f"{source} history point {i}"
-        if not isinstance(p, list | tuple) or len(p) not in (2, 3):
-            raise PluginError(f"{where}: expected [evaluations, seconds, best], got {p!r}")
-        pairs.append((_whole(p[0], where), _whole(p[-1], where)))
-        if len(p) == 3 and all(timed):
-            if (
-                isinstance(p[1], bool)
-                or not isinstance(p[1], int | float)
-                or not math.isfinite(p[1])
-                or p[1] < 0
-            ):
-                raise PluginError(f"{where}: seconds must be a number >= 0, got {p[1]!r}")
-            if seconds and p[1] < seconds[-1]:
-                raise PluginError(f"{where}: seconds went back ({p[1]!r} < {seconds[-1]!r})")
-            seconds.append(float(p[1]))
-    # given points keep the plugin's own times (or none): built at once, never stamped here
-    return History(generations=generations, evaluations=pairs, seconds=seconds)
-
-
-def _whole(v: Any, where: str) -> int:
-    if (
-        isinstance(v, bool)
-        or not isinstance(v, int | float | np.integer | np.floating)
-        or not math.isfinite(float(v))
-        or float(v) != int(v)
-    ):
-        raise PluginError(f"{where}: expected an integer, got {v!r}")
-    return int(v)
+    try:
+        return History.from_dict(value, source)
+    except ValueError as exc:
+        raise PluginError(str(exc)) from None
 
 
 def result_from_dict(inst: Instance, out: Any, source: str) -> Result:
@@ -308,7 +263,7 @@ def checked_result(inst: Instance, out: Any, source: str) -> Result:
         raise PluginError(f"{source} {type(out).__name__}, expected a grassland Result")
     if out.tour is None or out.sigma is None:
         return Result(tour=None, sigma=None, runtime_s=out.runtime_s, history=out.history,
-                      stats=dict(out.stats))  # fmt: skip
+                      stats=out.stats, stop=out.stop)  # fmt: skip
     tour = np.asarray(out.tour)
     if max(tour.size, np.size(out.sigma)) > len(inst.areas):
         raise PluginError(f"{source} a plan of {max(tour.size, np.size(out.sigma))} entries; "
@@ -321,7 +276,7 @@ def checked_result(inst: Instance, out: Any, source: str) -> Result:
         raise PluginError(f"{source} a tour that is not a list of area indices 0..{inst.n - 1}")
     sigma = np.asarray(out.sigma).tolist()
     checked = _plan(inst, inst.tour_to_ids(tour), sigma, source)
-    checked.runtime_s, checked.history = out.runtime_s, out.history
+    checked.runtime_s, checked.history, checked.stop = out.runtime_s, out.history, out.stop
     checked.stats = {k: v for k, v in out.stats.items() if k not in _RESERVED}
     _check_counts(checked.stats, source)
     return checked

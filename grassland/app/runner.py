@@ -16,8 +16,8 @@ through a pipe. The parent only waits, so that
   when :func:`hard_stop` (the limit plus 3/4 of the slack ``max(10 %, 1 s)``) has passed is
   killed, and the run is reported as a ``time_limit`` stop with the best plan the run had
   offered through :func:`grassland.core.budget.publish` (the algorithms offer their plan so far
-  as they go), or without a plan if it had offered none (``stats["stopped"]``
-  says so), never as a crash;
+  as they go), or without a plan if it had offered none (``stats.stopped`` says so), never as
+  a crash; :attr:`~grassland.core.result.Result.stop` says which limit stopped it;
 - **the child dies with its parent** (``PR_SET_PDEATHSIG``): a killed driver leaves no orphans.
 
 A campaign keeps one guard alive across its runs (``persistent=True``), so the child's caches
@@ -29,6 +29,7 @@ the run happens in this process, with the budget but without the hard stop.
 from __future__ import annotations
 
 import contextlib
+import copyreg
 import ctypes
 import os
 import pickle
@@ -41,14 +42,43 @@ import threading
 import time
 import traceback
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
-from grassland.app import algorithms
+import numpy as np
+
+from grassland.app import algorithms, validate
 from grassland.app.algorithms import AlgorithmSpec
-from grassland.core import budget
+from grassland.core import budget, solution
 from grassland.core.errors import InputError
-from grassland.core.instance import Instance, dumps_instance, parse_instance
-from grassland.core.result import Result
+from grassland.core.evaluator import evaluate
+from grassland.core.instance import Area, Instance
+from grassland.core.result import ExactStats, Result, Stats
+
+
+def _restore_instance(state: dict[str, Any]) -> Instance:
+    """The :class:`Instance` of :func:`_reduce_instance`'s state, as it was (already validated
+    where it was built: nothing is parsed or computed again), its arrays read-only again."""
+    inst = object.__new__(Instance)
+    for key, value in state.items():
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+        object.__setattr__(inst, key, value)
+    object.__setattr__(inst, "meta", MappingProxyType(dict(state["meta"])))
+    return inst
+
+
+def _reduce_instance(inst: Instance) -> tuple[Any, ...]:
+    """How an :class:`Instance` travels to a run's child and a campaign's workers: its fields
+    and derived arrays as they are, so that an instance is parsed once per campaign, where it is
+    read, never dumped and parsed again per run (its ``meta`` is a read-only view, which pickle
+    cannot copy as it is)."""
+    state = dict(vars(inst))
+    state["meta"] = dict(inst.meta)
+    return _restore_instance, (state,)
+
+
+copyreg.pickle(Instance, _reduce_instance)
 
 _PR_SET_PDEATHSIG = 1
 _PR_SET_CHILD_SUBREAPER = 36
@@ -101,10 +131,6 @@ def first_plan(inst: Instance) -> Plan | None:
     """The nearest-neighbour tour with one unit per area, if that plan is feasible: computed by
     the driver before the run starts (a few milliseconds at N = 1000), so that a run stopped
     before it published anything still returns a plan where this one exists."""
-    import numpy as np
-
-    from grassland.core.evaluator import evaluate
-
     n = inst.n
     if n == 0:
         return None
@@ -133,8 +159,6 @@ def quick_upper_bound(inst: Instance) -> int | None:
     then fill what is left of the battery (units are alike, so cheapest-first is the optimum of
     this relaxation). ``None`` when even one unit per area does not fit it (nothing to bound).
     It is what a stopped ``exact`` run reports when it proved nothing itself."""
-    import numpy as np
-
     if inst.n == 0:
         return 0
     unit = np.asarray(inst.unit_energy, dtype=float)
@@ -159,12 +183,10 @@ def _with_bound(spec: AlgorithmSpec, inst: Instance, proven: int | None,
     """A stopped exact run (killed or over its memory) gets the least of the bounds it proved
     and published (``proven``, :func:`grassland.core.budget.publish_bound`) and
     :func:`quick_upper_bound`, and its plan as the lower bound, so its status and gap say what is
-    known (``stats["upper_bound_method"]`` names the bound)."""
+    known (``stats.exact.upper_bound_method`` names the bound)."""
     if spec.kind != "exact" or result.exact is not None:
         return result
-    from grassland.core.result import ExactStats
-
-    status = str(result.stats.get("status", "time_limit"))
+    status = "memory_limit" if result.stop == "memory_limit" else "time_limit"
     lower = None if result.sigma is None else int(sum(int(x) for x in result.sigma))
     quick = quick_upper_bound(inst)
     upper = min((b for b in (proven, quick) if b is not None), default=None)
@@ -175,12 +197,13 @@ def _with_bound(spec: AlgorithmSpec, inst: Instance, proven: int | None,
     except ValueError:
         return result
     if upper is not None and upper == proven:
-        result.stats["upper_bound_method"] = "the least bound the stopped run had proved"
+        how = "the least bound the stopped run had proved"
     elif upper is not None:
-        result.stats["upper_bound_method"] = (
-            "quick bound of the stopped run: cheapest units in the battery left after the "
-            "flight to the farthest area and back"
-        )
+        how = ("quick bound of the stopped run: cheapest units in the battery left after the "
+               "flight to the farthest area and back")  # fmt: skip
+    else:
+        return result
+    result.stats = result.stats.replace(upper_bound_method=how)
     return result
 
 
@@ -424,17 +447,14 @@ def _serve_one(
 ) -> tuple[str, Any]:
     if request[0] == "probe":
         return _serve_probe(request[1])
-    spec, text, seed, time_limit, params, end, check = request
+    spec, inst, seed, time_limit, params, end, check = request
     sink = None if result_fd is None else _publisher(result_fd)
     try:
         if spec.name not in algorithms.REGISTRY:  # a plugin the parent registered after our fork
             spec.load()
             if spec.name not in algorithms.REGISTRY:
                 algorithms.register(spec)
-        inst = parse_instance(text, spec.name)
         if check:  # the parameters' own check, left to this child by the driver (imports)
-            from grassland.app import validate
-
             validate.params(spec.name, params, time_limit)
         if end is not None:  # the import is spent from the budget: the run gets what is left
             spec.load()
@@ -680,7 +700,7 @@ class Guard:
         end = kill_at = None
         if time_limit is not None:
             end, kill_at = run_window(time_limit, start if started is None else started, inst.n)
-        request = (spec, dumps_instance(inst), seed, time_limit, dict(params), end, check)
+        request = (spec, inst, seed, time_limit, dict(params), end, check)  # inst as it is
         try:
             _write_message(self._task_w, request)
         except OSError:
@@ -802,7 +822,7 @@ def _memory_result(message: str, elapsed: float, incumbent: Plan, first: bool = 
     return _published_result("memory_limit", message, elapsed, incumbent, first)
 
 
-#: ``stats["stopped"]`` of a stopped run with no plan at all (not even the first plan).
+#: ``stats.stopped`` of a stopped run with no plan at all (not even the first plan).
 NO_PLAN = (
     "; no plan: the run published none, and the nearest-neighbour tour with one unit per area "
     "is infeasible (the instance may have no feasible plan)"
@@ -816,20 +836,20 @@ NO_OWN_PLAN = (
 
 
 def _published_result(
-    status: str,
+    stop: str,
     stopped: str,
     elapsed: float,
     incumbent: Plan | None,
     first: bool = False,
     own_plans_only: bool = False,
 ) -> Result:
-    """A run that did not return: ``status`` and why (``stats["stopped"]``), with the best plan
-    it had published (re-scored by the evaluator downstream, like every plan), the driver's
-    first plan (``first``: the run published nothing better), or none."""
+    """A run that did not return: ``stop`` (``time_limit`` or ``memory_limit``) and why
+    (``stats.stopped``), with the best plan it had published (re-scored by the evaluator
+    downstream, like every plan), the driver's first plan (``first``: the run published nothing
+    better), or none."""
     if incumbent is None:
         why = NO_OWN_PLAN if own_plans_only else NO_PLAN
-        return Result(None, None, elapsed, stats={"status": status, "stopped": stopped + why})
-    import numpy as np
+        return Result(None, None, elapsed, stats=Stats(stopped=stopped + why), stop=stop)
 
     tour, sigma = incumbent
     how = ("; the plan is the nearest-neighbour tour with one unit per area, made before the "
@@ -839,7 +859,8 @@ def _published_result(
         tour=np.asarray(tour, dtype=np.int64),
         sigma=np.asarray(sigma, dtype=np.int64),
         runtime_s=elapsed,
-        stats={"status": status, "stopped": stopped + how},
+        stats=Stats(stopped=stopped + how),
+        stop=stop,
     )  # fmt: skip
 
 
@@ -857,8 +878,6 @@ def warm_up(name: str) -> None:
     ):  # outside algorithms are the user's code: never run behind their back
         return
     _WARM.add(name)
-    from grassland.core.instance import Area
-
     tiny = Instance(
         name="warm-up",
         base=(0.0, 0.0),
@@ -935,7 +954,7 @@ def run(
         The algorithm refused its input (a parameter, an instance beyond its reach).
     RunFailed
         It ran out of memory before it had published a plan (``kind="memory_limit"``; with a
-        plan the result is that plan with ``stats["status"] == "memory_limit"``), raised
+        plan the result is that plan with ``stop == "memory_limit"``), raised
         (``"error"``, with the traceback in ``details``) or its process died (``"crashed"``).
     KeyboardInterrupt
         Ctrl-C: the child has been killed.
@@ -954,13 +973,9 @@ def run(
     # cleanup (grassland.app.external); a guard's hard stop would kill them first, unclean
     if not isolate or spec.kind == "external":
         if outside:  # its code runs in this process: plans are re-scored in a clean one
-            from grassland.core import solution
-
             solution.distrust_this_process()
             algorithms.enter_run_process()
         if check:
-            from grassland.app import validate
-
             validate.params(name, params, time_limit)
         limit = time_limit
         if time_limit is not None and spec.kind != "external":

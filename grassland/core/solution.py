@@ -80,7 +80,9 @@ def _rescore_main() -> None:
 def build_solution(
     inst: Instance, algorithm: str, seed: int | None, result: Result
 ) -> tuple[dict[str, Any], Evaluation | None]:
-    """The solution dict of ``result`` on ``inst``, re-scored by :func:`evaluate`."""
+    """The solution dict of ``result`` on ``inst``, re-scored by :func:`evaluate`: the plan, its
+    evaluation, ``stop`` (how the run ended), the exact solver's ``status`` and bounds, then the
+    statistics' flat form (:meth:`~grassland.core.result.Stats.to_dict`)."""
     data: dict[str, Any] = {
         "format": FORMAT,
         "instance": inst.name,
@@ -107,9 +109,11 @@ def build_solution(
             data["violations"] = list(ev.violations)
     data["skipped"] = [{"id": i, "reason": r} for i, r in inst.skipped]
     data["runtime_s"] = float(result.runtime_s)
+    if result.stop is not None:  # how the run ended; a reference read back is no run
+        data["stop"] = result.stop
     if result.exact is not None:
         data.update(result.exact.to_dict())
-    for key, value in result.stats.items():
+    for key, value in result.stats.to_dict().items():
         data.setdefault(key, value)
     if result.history is not None:
         data["history"] = result.history.to_dict()

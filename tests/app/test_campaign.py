@@ -92,7 +92,8 @@ def test_execute_rescores_and_stores_errors(insts, fake):
     assert ok is not None and bad is not None
     assert ok.feasible is True and ok.restored == sum(ok.sigma) > 0
     assert ok.history["generations"][-1] == ok.restored
-    assert ok.versions["numpy"] and ok.evaluations == 100 and ok.stats == {}
+    assert ok.versions["numpy"] and ok.evaluations == 100
+    assert ok.stats == {"stop": "done"}  # how the run ended: the record's stats, no new column
     assert "RuntimeError: odd seed" in bad.error and bad.restored is None
 
 

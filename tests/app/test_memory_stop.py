@@ -86,17 +86,18 @@ def big_capacity(n: int) -> Instance:
 def test_a_guarded_memory_stop_returns_the_best_published_plan(hog, inst, mode):
     res = runner.run(hog, inst, seed=0, params={"mode": mode}, memory_limit=MB256, isolate=True)
     assert res.tour.tolist() == list(range(5)) and res.sigma.tolist() == [2] * 5
-    assert res.stats["status"] == "memory_limit"
+    assert res.stop == "memory_limit" and res.exact is None  # a stop, no exact status
+    assert res.stats.stopped == res.stats["stopped"]
     assert res.stats["stopped"].startswith("memory limit (256 MB) reached: ")
     assert "last one it published" in res.stats["stopped"]
     data, ev = build_solution(inst, hog, 0, res)  # re-scored by the evaluator
     assert ev is not None and ev.feasible and data["feasible"] is True
-    assert data["restored"] == 10 and data["status"] == "memory_limit"
+    assert data["restored"] == 10 and data["stop"] == "memory_limit" and "status" not in data
 
 
 def test_an_in_process_memory_stop_returns_the_best_published_plan(hog, inst):
     res = runner.run(hog, inst, params={"mode": "budget"}, memory_limit=MB256, isolate=False)
-    assert res.sigma.tolist() == [2] * 5 and res.stats["status"] == "memory_limit"
+    assert res.sigma.tolist() == [2] * 5 and res.stop == "memory_limit"
     assert "the test's table needs about" in res.stats["stopped"]
 
 
@@ -113,7 +114,7 @@ def test_a_memory_stop_with_nothing_published_has_no_plan(hog, inst, mode, isola
 def test_a_run_that_fits_returns_its_own_plan(hog, inst):
     """Publishing does not replace what the run returns when it finishes."""
     res = runner.run(hog, inst, params={"mode": "fits"}, memory_limit=MB256, isolate=True)
-    assert res.sigma.tolist() == [1] * 5 and "status" not in res.stats
+    assert res.sigma.tolist() == [1] * 5 and res.stop == "done" and res.stats.stopped is None
 
 
 def test_cli_memory_stop_writes_the_plan_marked(hog, inst, tmp_path, capsys):
@@ -122,10 +123,10 @@ def test_cli_memory_stop_writes_the_plan_marked(hog, inst, tmp_path, capsys):
             "--out", str(tmp_path / "o.json")]  # fmt: skip
     assert main(argv) == 0
     out, err = capsys.readouterr()
-    assert out.count("\n") == 1 and "restored 10 (feasible, status memory_limit)" in out
+    assert out.count("\n") == 1 and "restored 10 (feasible, stop memory_limit)" in out
     assert err == ""
     data = json.loads((tmp_path / "o.json").read_text())
-    assert data["status"] == "memory_limit" and data["feasible"] is True
+    assert data["stop"] == "memory_limit" and data["feasible"] is True and "status" not in data
     assert data["sigma"] == [2] * 5 and "memory limit (256 MB) reached" in data["stopped"]
     assert main(["verify", str(tmp_path / "i.json"), str(tmp_path / "o.json")]) == 0
 
@@ -136,11 +137,11 @@ def test_cli_memory_stop_without_a_plan_is_one_line(hog, inst, tmp_path, capsys)
             "--param", "publish=false", "--out", str(tmp_path / "o.json")]  # fmt: skip
     assert main(argv) == 1
     out, err = capsys.readouterr()
-    assert "restored 0 (INFEASIBLE, status memory_limit)" in out
+    assert "restored 0 (INFEASIBLE, stop memory_limit)" in out
     assert err.count("\n") == 1 and err.startswith("grassland: memory limit (256 MB) reached")
     assert "Traceback" not in err
     data = json.loads((tmp_path / "o.json").read_text())
-    assert data["status"] == "memory_limit" and data["tour"] == [] and data["feasible"] is False
+    assert data["stop"] == "memory_limit" and data["tour"] == [] and data["feasible"] is False
 
 
 def test_campaign_stores_the_memory_stop_as_a_run_with_its_plan(hog, inst):
@@ -148,7 +149,8 @@ def test_campaign_stores_the_memory_stop_as_a_run_with_its_plan(hog, inst):
     (with_plan,) = campaign.plan_tasks([inst], [spec], 1, 1, {hog: {"mode": "numpy"}},
                                        memory_limit=MB256)  # fmt: skip
     row = campaign.execute(with_plan)
-    assert row.status == "ok" and row.exact_status == "memory_limit"
+    assert row.status == "ok" and row.exact_status is None  # not an exact solver's status
+    assert row.stats["stop"] == "memory_limit"
     assert row.feasible is True and row.restored == 10
     (without,) = campaign.plan_tasks([inst], [spec], 1, 1, {hog: {"publish": False}},
                                      memory_limit=MB256)  # fmt: skip
@@ -166,9 +168,9 @@ def test_a_heuristic_out_of_memory_keeps_sigma_one(name, tmp_path, capsys):
             "--time-limit", "30", "--out", str(tmp_path / "o.json")]  # fmt: skip
     assert main(argv) == 0
     out, err = capsys.readouterr()
-    assert "restored 50 (feasible, status memory_limit)" in out and err == ""
+    assert "restored 50 (feasible, stop memory_limit)" in out and err == ""
     data = json.loads((tmp_path / "o.json").read_text())
-    assert data["sigma"] == [1] * 50 and data["status"] == "memory_limit"
+    assert data["sigma"] == [1] * 50 and data["stop"] == "memory_limit"
     assert sorted(data["tour"]) == [a.id for a in inst.areas]
     if name == "chapbilm":  # its first tour is the nearest-neighbour one
         assert data["tour"] == inst.tour_to_ids(nearest_neighbour_tour(inst))
