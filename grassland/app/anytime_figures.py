@@ -32,10 +32,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from grassland.app.figures import save_figure  # noqa: E402
+from grassland.app.figures import histories, save_figure  # noqa: E402
 from grassland.app.report import load  # noqa: E402
 from grassland.app.report.names import PALETTE, colour_index, label, ordered  # noqa: E402
 from grassland.core.instance import Instance  # noqa: E402
+from grassland.core.result import History  # noqa: E402
 
 #: (label, eps) of the fixed targets: the reference value, within 1 %, within 5 %.
 TARGETS = (("optimum", 0.0), ("within 1 %", 0.01), ("within 5 %", 0.05))
@@ -52,13 +53,17 @@ def _colour(name: str, names: Sequence[str] = ()) -> Any:
     return plt.get_cmap(PALETTE)(colour_index(name))
 
 
-def _points(history: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """(evaluations, best, seconds or None) of a stored history, sorted by evaluations."""
-    if not isinstance(history, dict) or not history.get("evaluations"):
+def _history(stored: Any) -> History | None:
+    """The typed history of a stored one (:func:`grassland.app.figures.histories`)."""
+    return histories([stored])[0]
+
+
+def _points(history: History | None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(evaluations, best, seconds or None) of a run's history, sorted by evaluations."""
+    if history is None or not history.evaluations:
         return np.zeros(0), np.zeros(0), None
-    pts = np.asarray(history["evaluations"], dtype=float).reshape(-1, 2)
-    secs = history.get("seconds")
-    s = np.asarray(secs, dtype=float) if secs and len(secs) == len(pts) else None
+    pts = np.asarray(history.evaluations, dtype=float).reshape(-1, 2)
+    s = np.asarray(history.seconds, dtype=float) if history.timed else None
     order = np.argsort(pts[:, 0], kind="stable")
     return pts[order, 0], np.maximum.accumulate(pts[order, 1]), None if s is None else s[order]
 
@@ -73,7 +78,7 @@ def hitting_times(g: pd.DataFrame, eps: float, axis: str) -> pd.DataFrame:
     ``axis`` ``"evaluations"`` or ``"seconds"``. ``g`` is :func:`gaps_percent`'s frame."""
     out = []
     for r in g.itertuples():
-        ev, best, secs = _points(r.history)
+        ev, best, secs = _points(_history(r.history))
         tau = target_of(float(r.upper), eps)
         if axis == "evaluations" and not len(ev):
             continue  # no evaluation record: not on this axis
@@ -154,7 +159,7 @@ def plot_fixed_budget(g: pd.DataFrame, names: Sequence[str], axes: Any = None) -
         for a in ordered(names):
             runs = []
             for r in sub[sub["algorithm"] == a].itertuples():
-                ev, best, _ = _points(r.history)
+                ev, best, _ = _points(_history(r.history))
                 if len(ev):
                     runs.append((ev, best, float(r.upper)))
             if not runs:

@@ -31,6 +31,7 @@ from grassland.app.report.names import PALETTE, colour_index, label, ordered  # 
 from grassland.app.report.plans import ScenarioPlans  # noqa: E402
 from grassland.core.instance import Instance  # noqa: E402
 from grassland.core.io import atomic_write_bytes  # noqa: E402
+from grassland.core.result import History  # noqa: E402
 
 
 def _style(name: str, names: Sequence[str]) -> dict[str, Any]:
@@ -82,10 +83,26 @@ def _panels(k: int) -> tuple[Any, list[Any]]:
     return fig, list(axes.flat)
 
 
-def mean_curve_generations(histories: Sequence[dict[str, Any]]) -> np.ndarray:
+def histories(column: Any) -> list[History | None]:
+    """The typed histories of a frame's ``history`` column (stored dicts read by
+    :meth:`History.from_dict`, histories as they are; a run without one, or with one that does
+    not read, is ``None``)."""
+    out: list[History | None] = []
+    for value in column:
+        if isinstance(value, History):
+            out.append(value)
+            continue
+        try:
+            out.append(History.from_dict(value) if isinstance(value, dict) else None)
+        except ValueError:
+            out.append(None)
+    return out
+
+
+def mean_curve_generations(runs: Sequence[History | dict[str, Any] | None]) -> np.ndarray:
     """Mean best-so-far per generation; shorter runs are padded with their last best."""
-    curves = [np.maximum.accumulate(np.asarray(h["generations"], float))
-              for h in histories if h and h.get("generations")]  # fmt: skip
+    curves = [np.maximum.accumulate(np.asarray(h.generations, float))
+              for h in histories(runs) if h is not None and h.generations]  # fmt: skip
     if not curves:
         return np.zeros(0)
     length = max(len(c) for c in curves)
@@ -94,20 +111,20 @@ def mean_curve_generations(histories: Sequence[dict[str, Any]]) -> np.ndarray:
 
 
 def mean_curve_evaluations(
-    histories: Sequence[dict[str, Any]], points: int = 200
+    runs: Sequence[History | dict[str, Any] | None], points: int = 200
 ) -> tuple[np.ndarray, np.ndarray]:
     """Common evaluation grid and the mean best-so-far on it (step functions; 0 before the
     first recorded point)."""
-    runs = [np.asarray(h["evaluations"], float) for h in histories
-            if h and h.get("evaluations")]  # fmt: skip
-    runs = [r for r in runs if r.ndim == 2 and r.shape[1] == 2 and len(r)]
-    if not runs:
+    arrays = [np.asarray(h.evaluations, float) for h in histories(runs)
+              if h is not None and h.evaluations]  # fmt: skip
+    tracks = [r for r in arrays if r.ndim == 2 and r.shape[1] == 2 and len(r)]
+    if not tracks:
         return np.zeros(0), np.zeros(0)
-    top = max(float(r[:, 0].max()) for r in runs)
-    low = max(1.0, min(float(r[:, 0].min()) for r in runs))
+    top = max(float(r[:, 0].max()) for r in tracks)
+    low = max(1.0, min(float(r[:, 0].min()) for r in tracks))
     grid = np.unique(np.geomspace(low, max(top, low), points))
     vals = []
-    for r in runs:
+    for r in tracks:
         order = np.argsort(r[:, 0], kind="stable")
         ev, best = r[order, 0], np.maximum.accumulate(r[order, 1])
         idx = np.searchsorted(ev, grid, side="right") - 1
@@ -118,15 +135,15 @@ def mean_curve_evaluations(
 def convergence(sc: pd.DataFrame, names: Sequence[str], out_dir: Path) -> list[Path]:
     sides = sorted(sc["side"].unique())
     written: list[Path] = []
-    recorded = any(h and (h.get("generations") or h.get("evaluations"))
-                   for h in sc["history"] if isinstance(h, dict))  # fmt: skip
+    recorded = any(h is not None and (h.generations or h.evaluations)
+                   for h in histories(sc["history"]))  # fmt: skip
     for kind in ("generations", "evaluations"):
         fig, axes = _panels(len(sides))
         drawn = False
         for ax, side in zip(axes, sides, strict=False):
             sub = sc[sc["side"] == side]
             for a in ordered(names):
-                hs = list(sub[sub["algorithm"] == a]["history"])
+                hs = histories(sub[sub["algorithm"] == a]["history"])
                 if kind == "generations":
                     y = mean_curve_generations(hs)
                     x = np.arange(1, len(y) + 1)
