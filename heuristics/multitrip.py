@@ -143,14 +143,15 @@ class Trip:
 
 @dataclass(frozen=True)
 class LowerBound:
-    """``trips >= max(by_seed, by_energy)``; the pieces are kept for the report."""
+    """``trips >= max(by_seed, by_energy, by_cover)``; the pieces are kept for the report."""
 
     by_energy: int
     by_seed: int
+    by_cover: int = 0  # the set-covering relaxation (:func:`cover_lower_bound`), 0 if not run
 
     @property
     def trips(self) -> int:
-        return max(self.by_energy, self.by_seed, 1)
+        return max(self.by_energy, self.by_seed, self.by_cover, 1)
 
 
 # --- scoring helpers ------------------------------------------------------------------------
@@ -308,6 +309,160 @@ def _anchor_work(inst: Instance, d0: np.ndarray, work: np.ndarray) -> np.ndarray
         room = inst.battery_capacity - per_metre * s[by]
         out[p] = max(0.0, float(np.minimum(held, room).max()))
     return out
+
+
+@numba.njit(cache=True)
+def _price(
+    d0: np.ndarray, dist: np.ndarray, u: np.ndarray, q: np.ndarray, pi: np.ndarray,
+    cap: np.ndarray, per_metre: float, battery: float, hopper: float, by_u: np.ndarray,
+    by_q: np.ndarray, out_sig: np.ndarray, out_val: np.ndarray,
+) -> float:  # fmt: skip
+    """The most circles, weighted by ``pi``, that any one trip can sow, bounded from above
+    (:func:`cover_lower_bound`): for every anchor ``p`` (the trip's farthest area) and every
+    spread ``s`` (one of the triangles ``s(p, v)``), the better of two fractional knapsacks over
+    the areas ``v`` with ``d_v <= d_p`` and ``s(p, v) <= s``: circles of weight ``u_v`` into
+    the room ``battery - per_metre s``, and of weight ``q_v`` into the hopper. ``by_u``,
+    ``by_q``: the areas by ``pi / u`` and ``pi / q``, best first. Row ``p`` of ``out_sig`` gets
+    the energy knapsack's circles of ``p``'s best spread (scaled into the hopper), ``out_val``
+    their weight: the columns the relaxation adds."""
+    n = d0.size
+    best = 0.0
+    s = np.empty(n)
+    for p in range(n):
+        out_val[p] = 0.0
+        for v in range(n):
+            s[v] = d0[p] + d0[v] + dist[p + 1, v + 1] if d0[v] <= d0[p] else np.inf
+        levels = np.sort(s)
+        top, top_s = -1.0, 0.0
+        for k in range(n):
+            t = levels[k]
+            if t == np.inf or battery - per_metre * t <= 0.0:
+                break
+            if k + 1 < n and levels[k + 1] == t:
+                continue
+            room = battery - per_metre * t
+            val_u = 0.0
+            for j in range(n):
+                v = by_u[j]
+                if s[v] > t or room <= 0.0:
+                    continue
+                x = min(cap[v], room / u[v])
+                val_u += x * pi[v]
+                room -= x * u[v]
+            val_q = 0.0
+            if hopper < np.inf:
+                room = hopper
+                for j in range(n):
+                    v = by_q[j]
+                    if s[v] > t or room <= 0.0:
+                        continue
+                    x = min(cap[v], room / q[v])
+                    val_q += x * pi[v]
+                    room -= x * q[v]
+            else:
+                val_q = np.inf
+            val = min(val_u, val_q)
+            if val > top:
+                top, top_s = val, t
+        if top < 0.0:
+            continue
+        best = max(best, top)
+        # the column of p's best spread: the energy knapsack, scaled into the hopper
+        room = battery - per_metre * top_s
+        seed = 0.0
+        for v in range(n):
+            out_sig[p, v] = 0.0
+        for j in range(n):
+            v = by_u[j]
+            if s[v] > top_s or room <= 0.0:
+                continue
+            x = min(cap[v], room / u[v])
+            out_sig[p, v] = x
+            room -= x * u[v]
+            seed += x * q[v]
+        scale = 1.0 if seed <= hopper else hopper / seed
+        val = 0.0
+        for v in range(n):
+            out_sig[p, v] *= scale
+            val += out_sig[p, v] * pi[v]
+        out_val[p] = val
+    return best
+
+
+#: The column generation of :func:`cover_lower_bound`: at most this many rounds and seconds.
+COVER_ROUNDS = 300
+COVER_BOUND_SECONDS = 20.0
+
+
+def cover_lower_bound(
+    inst: Instance, trips: Sequence[tuple[np.ndarray, np.ndarray]] = (),
+    seconds: float = COVER_BOUND_SECONDS,
+) -> int:  # fmt: skip
+    """A lower bound on the trips that sow every circle of ``inst`` (its capacities), by the
+    LP duality of set covering (docs/field.md, "Lower bound", *cover*).
+
+    A plan is trips ``j`` with circles ``sigma_j`` and ``sum_j sigma_j >= cap``. For any
+    weights ``pi >= 0`` on the circles of each area and any ``U`` at least ``pi . sigma_j``
+    for every feasible trip, the plan has ``#trips >= (pi . cap) / U`` (sum the inequalities).
+    ``U`` comes from :func:`_price`'s relaxation of a trip: with ``p`` its farthest area and
+    ``s`` the largest triangle ``s(p, v) = d_p + d_v + |p v|`` over its areas, it flies at least
+    ``s`` (a closed tour through the base, ``p`` and ``v``) at no less than the empty mass, each
+    circle of ``v`` costs at least ``u_v`` (its work plus its seed carried over ``d_v`` at the
+    power's tangent), within the battery and the hopper; a fractional knapsack bounds that.
+    The weights are the duals of the covering LP over ``trips`` (feasible trips, compact area
+    indices, e.g. the packing's) and over the relaxation's own best columns, added round after
+    round (column generation) until none improves it, or ``seconds`` / :data:`COVER_ROUNDS`
+    run out: every round's ``(pi . cap) / U`` is valid, the best is kept."""
+    from scipy.optimize import linprog
+    from scipy.sparse import csc_array, hstack
+
+    n = inst.n
+    cap = np.asarray(inst.cap, dtype=float)
+    d0 = np.ascontiguousarray(inst.dist[0, 1:], dtype=float)
+    dist = np.ascontiguousarray(inst.dist, dtype=float)
+    q = np.ascontiguousarray(inst.q, dtype=float)
+    u = np.ascontiguousarray(inst.unit_energy + inst.k * d0 * 1.5 * math.sqrt(inst.mass) * q)
+    per_metre = float(inst.k * inst.mass**1.5)
+    battery = float(inst.battery_capacity)
+    hopper = math.inf if inst.seed_capacity is None else float(inst.seed_capacity)
+    mats = []
+    if len(trips):
+        rows = np.concatenate([o for o, _ in trips]).astype(np.int64)
+        cols = np.concatenate([np.full(o.size, j) for j, (o, _) in enumerate(trips)])
+        vals = np.concatenate([s for _, s in trips]).astype(float)
+        mats.append(csc_array((vals, (rows, cols)), shape=(n, len(trips))))
+    # one column per area, so the LP is always feasible: the most of its circles a trip to it
+    # alone could sow in the relaxation
+    alone = np.minimum(cap, np.maximum(0.0, battery - 2.0 * per_metre * d0) / u)
+    if hopper < math.inf:
+        alone = np.minimum(alone, hopper / q)
+    mats.append(csc_array(np.diag(alone)))
+    out_sig = np.zeros((n, n))
+    out_val = np.zeros(n)
+    pi = 1.0 / np.maximum(cap, 1.0)
+    best = 0.0
+    start = time.perf_counter()
+    for rnd in range(COVER_ROUNDS):
+        by_u = np.argsort(-pi / u, kind="stable")
+        by_q = np.argsort(-pi / q, kind="stable")
+        top = _price(d0, dist, u, q, pi, cap, per_metre, battery, hopper, by_u, by_q,
+                     out_sig, out_val)  # fmt: skip
+        if top <= 0.0:
+            break
+        if rnd > 0:
+            best = max(best, float(pi @ cap) / top)
+        new = out_sig[out_val > (1.0 + 1e-7 if rnd > 0 else -1.0)]
+        if rnd > 0 and (new.shape[0] == 0 or time.perf_counter() - start > seconds):
+            break
+        mats.append(csc_array(new.T.copy()))
+        a = hstack(mats).tocsc()
+        res = linprog(np.ones(a.shape[1]), A_ub=-a, b_ub=-cap, bounds=(0, None),
+                      method="highs")  # fmt: skip
+        if res.status != 0:  # pragma: no cover - the singleton columns keep it feasible
+            break
+        pi = np.maximum(0.0, -np.asarray(res.ineqlin.marginals, dtype=float))
+    # the duals are a floating-point LP's: the bound is rounded up only past 1e-6
+    return math.ceil(best - 1e-6)
 
 
 # --- planning -------------------------------------------------------------------------------
@@ -775,6 +930,15 @@ def plan_until_done(
         progress(f"planning every trip: at least {bound.trips} (lower bound)")
     sc = _Scorer(model)
     packed, eng, built = _pack(model, bound.trips, seed, progress)
+    if len(packed) > bound.trips and not _late():
+        left = budget.time_left()
+        cover = cover_lower_bound(
+            eng.instance, list(eng.pool.values()),
+            COVER_BOUND_SECONDS if left is None else min(COVER_BOUND_SECONDS, 0.25 * left),
+        )  # fmt: skip
+        bound = replace(bound, by_cover=cover)
+        if progress is not None and cover > max(bound.by_energy, bound.by_seed):
+            progress(f"lower bound raised to {bound.trips} by set covering")
     trips = [
         Trip(tuple(eng.idx[int(a)] for a in o), tuple(int(x) for x in s), "packing")
         for o, s in packed
@@ -1023,6 +1187,7 @@ class _Engine:
         self.idx = tuple(int(i) for i in model.restorable)
         caps = [model.capacity(i) for i in self.idx]
         inst = model.instance(list(self.idx), caps, "packing")
+        self.instance = inst
         self.arr = InstanceArrays(
             np.ascontiguousarray(inst.q, dtype=float),
             np.ascontiguousarray(inst.unit_energy, dtype=float),
@@ -1038,6 +1203,19 @@ class _Engine:
         self.radius = np.ascontiguousarray(inst.dist[0, 1:])
         self.cap = np.array(caps, dtype=np.int64)
         self.builds = 0  # kernel calls, for the statistics
+        # every distinct feasible trip seen (key: its areas and circles), for the
+        # set-covering step (:func:`_cover`)
+        self.pool: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def remember(self, plan: Packed) -> None:
+        """Add the trips of ``plan`` to the pool (each fits the battery and the hopper)."""
+        for o, s in plan:
+            if len(self.pool) >= POOL_MAX:
+                return
+            by = np.argsort(o, kind="stable")
+            key = np.concatenate((o[by], s[by])).tobytes()
+            if key not in self.pool:
+                self.pool[key] = (o.copy(), s.copy())
 
     def build(self, rem: np.ndarray, mode: int, seq: np.ndarray | None = None,
               prio: np.ndarray | None = None) -> Packed:  # fmt: skip
@@ -1054,10 +1232,12 @@ class _Engine:
         self.builds += 1
         if trips < 0:
             raise InputError("no feasible trip found")  # unreachable after check_reachable
-        return [
+        plan = [
             (out_m[starts[t] : starts[t + 1]].copy(), out_s[starts[t] : starts[t + 1]].copy())
             for t in range(trips)
         ]
+        self.remember(plan)
+        return plan
 
     def energy(self, trip: tuple[np.ndarray, np.ndarray]) -> float:
         return float(_trip_energy(self.arr, trip[0], trip[1], trip[0].size)[0])
@@ -1249,9 +1429,81 @@ def _pack(
             stall += 1
             continue
         new = eng.reduce(new, bound) if len(new) > bound else new
+        eng.remember(new)
         stall = 0 if len(new) < len(best) else stall + 1
         best = new
+    eng.remember(best)
+    if len(best) > bound and not _late(PILOT_SHARE):
+        covered = _cover(eng, best, bound)
+        if covered is not None:
+            if progress is not None:
+                progress(f"packing: {len(covered)} trips by set covering over {len(eng.pool)} "
+                         f"trips seen (was {len(best)})")  # fmt: skip
+            best = covered
     return best, eng, first
+
+
+#: The most trips kept for the set-covering step, and its time (seconds; within the packing's
+#: share of a time limit).
+POOL_MAX = 20_000
+COVER_SECONDS = 10.0
+
+
+def _cover(eng: _Engine, plan: Packed, bound: int) -> Packed | None:
+    """Fewer trips chosen from every trip the search has seen (``eng.pool``, which holds those
+    of ``plan``): the set-covering integer program ``min sum x_j`` over trips ``j`` subject to
+    ``sum_j sigma_ij x_j >= cap_i`` for every area ``i`` (HiGHS through ``scipy.optimize.milp``,
+    at most :data:`COVER_SECONDS`). Where the chosen trips sow an area more than its capacity,
+    the excess circles are taken off (the later trips first; a trip left with no circle there
+    skips the stop), which only lowers energy and seed, so every trip still fits. Returns the
+    plan if it has fewer trips than ``plan``, else None. It can only help: ``plan`` itself is
+    a solution of the program."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+    from scipy.sparse import csc_array
+
+    cols = list(eng.pool.values())
+    if len(cols) <= len(plan):
+        return None
+    rows, colidx, vals = [], [], []
+    for j, (o, s) in enumerate(cols):
+        rows.extend(int(a) for a in o)
+        colidx.extend([j] * o.size)
+        vals.extend(float(x) for x in s)
+    a = csc_array((vals, (rows, colidx)), shape=(eng.cap.size, len(cols)))
+    left = budget.time_left()
+    seconds = COVER_SECONDS if left is None else min(COVER_SECONDS, max(0.0, 0.5 * left))
+    if seconds < 0.05:
+        return None
+    res = milp(
+        np.ones(len(cols)),
+        constraints=LinearConstraint(a, lb=eng.cap.astype(float), ub=np.inf),
+        integrality=np.ones(len(cols)),
+        bounds=Bounds(0, 1),
+        options={"time_limit": seconds, "disp": False, "mip_rel_gap": 0.0},
+    )
+    if res.x is None:
+        return None
+    chosen = [cols[j] for j in np.flatnonzero(res.x > 0.5)]
+    if len(chosen) >= len(plan):
+        return None
+    excess = -eng.cap.copy()
+    for o, s in chosen:
+        np.add.at(excess, o, s)
+    out: Packed = []
+    for o, s in reversed(chosen):  # the later trips give up their extra circles first
+        s = s.copy()
+        for k, area in enumerate(o):
+            take = min(int(s[k]), int(excess[area]))
+            if take > 0:
+                s[k] -= take
+                excess[area] -= take
+        keep = s > 0
+        if keep.any():
+            out.append((o[keep].copy(), s[keep].copy()))
+    out.reverse()
+    if excess.any() or not all(eng.fits(o, s) for o, s in out):  # pragma: no cover - by design
+        return None
+    return out
 
 
 # --- several UAVs -----------------------------------------------------------------------------

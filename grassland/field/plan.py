@@ -414,7 +414,12 @@ def _summary(o: _Outcome) -> dict[str, Any]:
         },
         "lower_bound": None
         if bound is None
-        else {"trips": bound.trips, "by_energy": bound.by_energy, "by_seed": bound.by_seed},
+        else {
+            "trips": bound.trips,
+            "by_energy": bound.by_energy,
+            "by_seed": bound.by_seed,
+            "by_cover": bound.by_cover,
+        },  # fmt: skip
         "trips_before_reduction": o.built,
         "uavs": args.uavs,
         "turnaround_s": p.turnaround_s,
@@ -578,9 +583,10 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
     total_t = sum(pl.flight_time_s for pl in plans)
     restored = sum(pl.evaluation.restored for pl in plans)
     if bound is not None and args.until_done:
+        cover = f", cover {bound.by_cover}" if bound.by_cover else ""
         print(
             f"trips      {len(plans)} (lower bound {bound.trips}: energy {bound.by_energy}, "
-            f"seed {bound.by_seed})"
+            f"seed {bound.by_seed}{cover})"
         )
     for pl in plans:
         ids = " -> ".join(str(site.areas[s.area].id) for s in pl.stops)

@@ -146,3 +146,122 @@ def test_the_spread_cap_counts_areas_on_opposite_sides() -> None:
     assert mt.trip_lower_bound(m).trips == 2
     res = mt.plan_until_done(m, lambda i, s, t: (None, None), "none")
     assert len(res.trips) == 2
+
+
+# --- the set-covering lower bound against brute force (issue 27) -----------------------------
+
+import dataclasses  # noqa: E402
+import itertools  # noqa: E402
+
+import numba  # noqa: E402
+from scipy.optimize import Bounds, LinearConstraint, milp  # noqa: E402
+
+
+@numba.njit(cache=False)
+def _least_energy(q, u, dist, mass, k, sig):  # type: ignore[no-untyped-def]
+    """The least energy of a trip sowing ``sig`` (every order of its areas: Held-Karp, exact
+    because the load after a set of stops is fixed by the set): the evaluator's formula."""
+    n = sig.size
+    full = 0
+    for a in range(n):
+        if sig[a] > 0:
+            full |= 1 << a
+    best = np.full((1 << n, n), np.inf)
+    total = 0.0
+    for a in range(n):
+        total += q[a] * sig[a]
+    for a in range(n):
+        if sig[a] > 0:
+            w = mass + total
+            best[1 << a, a] = u[a] * sig[a] + k * dist[0, a + 1] * w * np.sqrt(w)
+    for s in range(1, 1 << n):
+        if s & full != s:
+            continue
+        left = total
+        for a in range(n):
+            if s >> a & 1:
+                left -= q[a] * sig[a]
+        w = mass + left
+        for a in range(n):
+            if not s >> a & 1 or best[s, a] == np.inf:
+                continue
+            for b in range(n):
+                if sig[b] == 0 or s >> b & 1:
+                    continue
+                e = best[s, a] + u[b] * sig[b] + k * dist[a + 1, b + 1] * w * np.sqrt(w)
+                if e < best[s | 1 << b, b]:
+                    best[s | 1 << b, b] = e
+    out = np.inf
+    for a in range(n):
+        e = best[full, a] + k * dist[a + 1, 0] * mass * np.sqrt(mass)
+        if e < out:
+            out = e
+    return out
+
+
+def _fewest_trips(inst) -> int:  # type: ignore[no-untyped-def]
+    """The optimum: every feasible trip enumerated (all circle vectors, best order), then the
+    fewest covering every circle (an exact integer program over that complete list)."""
+    cap = np.asarray(inst.cap, dtype=np.int64)
+    q, u = np.asarray(inst.q, float), np.asarray(inst.unit_energy, float)
+    dist = np.asarray(inst.dist, float)
+    hopper = np.inf if inst.seed_capacity is None else inst.seed_capacity
+    cols = []
+    for sig in itertools.product(*(range(c + 1) for c in cap)):
+        s = np.array(sig, dtype=np.int64)
+        if s.sum() == 0 or float(q @ s) > hopper:
+            continue
+        if _least_energy(q, u, dist, float(inst.mass), float(inst.k), s) <= inst.battery_capacity:
+            cols.append(s)
+    a = np.array(cols, dtype=float).T
+    res = milp(np.ones(a.shape[1]), constraints=LinearConstraint(a, lb=cap, ub=np.inf),
+               integrality=np.ones(a.shape[1]), bounds=Bounds(0, np.inf))  # fmt: skip
+    assert res.status == 0
+    return round(res.fun)
+
+
+def test_the_cover_bound_never_exceeds_the_optimum_on_tiny_sites() -> None:
+    """5-8 patches, 1-3 circles each, batteries from roomy to tight: the fewest trips found by
+    brute force is never below the set-covering bound, nor below the energy and seed bounds;
+    and it equals the optimum on most of them."""
+    tight = cases = 0
+    for seed in range(8):
+        n = 5 + seed % 4
+        fc, base = random_site(9100 + seed, n=n, spread_m=(100.0, 800.0), radius_m=(8.0, 14.0))
+        for scale in (0.4, 0.6, 1.0):
+            prof = dataclasses.replace(T40, battery_j=T40.battery_j * scale)
+            m = FieldModel(project_site(parse_areas(fc), base, prof.circle_radius_m), prof)
+            idx = list(m.restorable)
+            rng = np.random.default_rng(seed)
+            caps = [int(min(m.capacity(i), rng.integers(1, 4 if len(idx) <= 6 else 3)))
+                    for i in idx]  # fmt: skip
+            inst = m.instance(idx, caps, "tiny")
+            d0 = inst.dist[0, 1:]
+            if (inst.k * 2 * d0 * inst.mass**1.5 + inst.unit_energy
+                    > inst.battery_capacity).any():  # fmt: skip
+                continue  # an area out of reach: no plan to compare with
+            opt = _fewest_trips(inst)
+            cover = mt.cover_lower_bound(inst)
+            remaining = np.zeros(m.size, dtype=np.int64)
+            remaining[idx] = caps
+            radial = mt.trip_lower_bound(m, remaining).trips
+            assert cover <= opt, (seed, scale, cover, opt)
+            assert radial <= opt, (seed, scale, radial, opt)
+            cases += 1
+            tight += cover == opt
+    assert cases >= 12
+    assert tight >= cases // 2, (tight, cases)
+
+
+def test_the_cover_bound_sees_the_flight_between_directions() -> None:
+    """A generated 50-patch site (benchmark family p50, site 0): the energy bound says 5 trips,
+    the set-covering bound 6 (the packing flies 7), on the plain instance alone."""
+    m = _model(50_000, n=50)
+    idx = list(m.restorable)
+    inst = m.instance(idx, [m.capacity(i) for i in idx], "p50")
+    radial = mt.trip_lower_bound(m)
+    cover = mt.cover_lower_bound(inst)
+    assert cover >= radial.trips + 1, (cover, radial)
+    res = mt.plan_until_done(m, lambda i, s, t: (None, None), "none")
+    assert res.bound.by_cover == cover
+    assert res.bound.trips <= len(res.trips)
