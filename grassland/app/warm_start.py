@@ -3,14 +3,41 @@
 ``formulations`` never imports ``heuristics`` (the layering rule), so the incumbent is found here,
 in the top layer, and travels to :func:`grassland.formulations.exact.solve` as a plain
 ``(tour, sigma)`` plan. Sources (parameter ``incumbent``): ``auto`` (default: coop-dp within 5 %
-of the time limit, and the cheap tour search of :mod:`grassland.heuristics.incumbent`), ``cheap``
-(the cheap search alone) and ``none``. Only a plan the core evaluator scores feasible is handed in.
+of the time limit, and the cheap tour search of :mod:`grassland.heuristics.incumbent`, or above
+``CHEAP_MAX_N`` areas the nearest-neighbour tour's exact allocation within another 5 %), ``cheap``
+(the cheap search, or the nearest-neighbour allocation, alone) and ``none``. Only a plan the core
+evaluator scores feasible is handed in.
 
-Size: the cheap search and coop-dp do not watch a clock in every step (the cheap search takes
-~2-3 s at N = 30 and 9 s at N = 50; coop-dp builds its whole neighbourhood before it looks at
-its budget: 3.4 s at N = 100 for a 0.25 s budget, measured on the shared machine). Above
-``CHEAP_MAX_N`` and ``COOP_DP_MAX_N`` areas they are left out and the nearest-neighbour tour with
-its exact allocation (which stops at the warm start's budget) is the incumbent instead.
+Size: the cheap search does not watch a clock in every step (~2-3 s at N = 30 and 9 s at N = 50),
+so above ``CHEAP_MAX_N`` areas the nearest-neighbour tour with its exact allocation (which stops
+at the warm start's budget) takes its place. coop-dp (``auto``) runs at every N since
+``COOP_DP_MAX_N`` went (it was 60): measured at N = 100, where the proof is far from closing and
+the incumbent is most of the reported gap, it is the best warm start within the same share.
+
+The measurement behind that rule (uniform family, seed 0 unless said, each candidate alone in a
+process at ``nice 10``, two such processes at once on the shared 2-core machine, load average
+6-12; the units restored, re-scored by the evaluator):
+
+=====================  ======  ======  ======  ======  ======  ======  ======  =====  =====
+instance               NN 15s  NN 90s  coop 5  coop15  coop30  coop60  coop90  ort15  chap15
+=====================  ======  ======  ======  ======  ======  ======  ======  =====  =====
+uniform-s500-n100-i1      275     275     280     281     284     284     284    270    275
+uniform-s1000-n100-i1     579     579     614     616     619     619     640    582    560
+uniform-s500-n50-i1       119       -       -     123     123     123       -    118    122
+uniform-s1000-n50-i1      282       -       -     294     294     294       -    284    289
+=====================  ======  ======  ======  ======  ======  ======  ======  =====  =====
+
+(NN: the nearest-neighbour tour's exact allocation with that budget, at N = 100 stopped by it
+with greedy's plan, except s500 at 90 s: done in 43 s, the same 275; coop: coop-dp with that
+budget, which it kept within 0.3 s; ort: ortools-dp, chap: chapbilm, each with that time limit.)
+Seeds 1 and 2 of coop-dp at 15 s gave 284 and 285 (s500-n100), 621 and 602 (s1000-n100); at 1 s
+coop-dp gave 275 and 580, at 5 s 280 and 614, so the share (``WARM_SHARE``, 5 % of the limit:
+15 s at 300 s, 90 s at 1,800 s) is past the knee. coop-dp starts from greedy's plan on the
+nearest-neighbour tour, so it is never below greedy; the nearest-neighbour exact allocation stays
+a candidate and the better plan is handed in, so the warm start is never below the old one (at
+N = 70 with a 0.5 s share the nearest-neighbour allocation was the better one: 182 and 393
+against coop-dp's greedy plans). The committed references' plans at N = 100 (289 and 579 under
+bounds 447 and 971) came from coop-dp (30 s, quiet machine) and the nearest-neighbour tour.
 """
 
 from __future__ import annotations
@@ -32,9 +59,11 @@ from grassland.heuristics import coop_dp
 from grassland.heuristics.incumbent import Plan, cheap_incumbent
 
 INCUMBENTS = ("auto", "cheap", "none")
-#: Largest N for the cheap search and for coop-dp as warm starts (see the module docstring).
+#: Largest N for the cheap search as a warm start (see the module docstring); coop-dp runs at
+#: every N (with ``auto``), within the warm start's share of the time limit.
 CHEAP_MAX_N = 30
-COOP_DP_MAX_N = 60
+#: The share of the time limit each warm-start candidate may use (at least 0.1 s).
+WARM_SHARE = 0.05
 
 
 def _nearest_neighbour_incumbent(inst: Instance, time_limit: float | None) -> Plan | None:
@@ -62,7 +91,7 @@ def find_incumbent(
     if kind == "none":
         return None, "none"
     found: list[tuple[int, Plan, str]] = []
-    share = None if time_limit is None else max(0.05 * time_limit, 0.1)
+    share = None if time_limit is None else max(WARM_SHARE * time_limit, 0.1)
     if inst.n <= CHEAP_MAX_N:
         cheap = cheap_incumbent(inst)
         if cheap is not None:
@@ -71,7 +100,7 @@ def find_incumbent(
         nn = _nearest_neighbour_incumbent(inst, share)
         if nn is not None:
             found.append((int(nn[1].sum()), nn, "nearest-neighbour"))
-    if kind == "auto" and inst.n <= COOP_DP_MAX_N:
+    if kind == "auto":
         budget_s = share
         try:
             coop = _coop_dp_incumbent(inst, seed, budget_s)
