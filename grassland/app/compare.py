@@ -31,7 +31,7 @@ from grassland.app.campaign import (
 )
 from grassland.app.flags import add_run_limits, param_value
 from grassland.app.plugins import inspect_outside
-from grassland.app.store import Store
+from grassland.app.store import Store, frame_of
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance, dumps_instance, read_instance
 from grassland.core.io import same_file
@@ -359,7 +359,7 @@ def _baseline(args: argparse.Namespace, names: Sequence[str]) -> tuple[Any, list
     args.runs, args.seed = int(ident["runs"]), int(ident["seed"])
     records = [r for r in export.read_compact(runs_file)
                if r.algorithm in theirs and r.instance in wanted]  # fmt: skip
-    return export.frame_of(records), theirs, ident
+    return frame_of(records), theirs, ident
 
 
 def _same_instances(args: argparse.Namespace, instances: Sequence[Instance],
@@ -374,9 +374,7 @@ def _same_instances(args: argparse.Namespace, instances: Sequence[Instance],
 def _report(args: argparse.Namespace, rows: Any, instances: Sequence[Instance],
             files: Sequence[Path], names: Sequence[str], label: str, quiet: bool,
             ident: tuple[dict[str, Any], bool] | None = None) -> None:  # fmt: skip
-    # heavy: the reports and figures load pandas, scipy and matplotlib; compare --help without
-    from grassland.app import anytime_figures, report
-    from grassland.app.report.readme import embed_in_readme, write_results_readme
+    from grassland.app.report import write  # heavy: pandas, scipy, matplotlib; --help without
 
     # the clone's results/exact beside the instance files is searched too
     ref_dirs = references.reference_dirs(args.out_dir, args.exact_dir, files)
@@ -385,18 +383,17 @@ def _report(args: argparse.Namespace, rows: Any, instances: Sequence[Instance],
     if missing is not None:
         print(missing, file=sys.stderr)
     out = args.out_dir / label
-    camp = report.Campaign(label, rows, list(instances), refs, list(names), args.runs,
-                           validate.seed(args.seed))
-    written = report.write_campaign(camp, out)
-    written += anytime_figures.write_campaign(camp, out / "figures")
+    camp = write.Campaign(label, rows, list(instances), refs, list(names), args.runs,
+                          validate.seed(args.seed))
+    written = write.write_compared(camp, out)
     if ident is not None:
         written.append(sources.write_manifest(out, ident[0]))
-    write_results_readme(args.out_dir)
+    write.write_results_readme(args.out_dir)
     # the project README shows the headline tables when it has the results markers: only a
     # shipped campaign regenerated as it was (the same manifest) rewrites them
     readme = args.out_dir.parent / "README.md"
     shipped = ident is not None and ident[1] and sources.is_shipped(label, ident[0])
-    if shipped and embed_in_readme(readme, args.out_dir) and not quiet:
+    if shipped and write.embed_in_readme(readme, args.out_dir) and not quiet:
         print(f"updated the results section of {readme}", file=sys.stderr)
     if not quiet:
         print(f"wrote {len(written)} table/figure file(s) under {out}", file=sys.stderr)

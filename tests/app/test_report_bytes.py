@@ -9,6 +9,7 @@ import pytest
 
 from grassland.app import algorithms, campaign, report
 from grassland.app.records import RunRecord
+from grassland.app.report import write
 from grassland.app.store import Store
 from grassland.core.instance import read_instance
 from tests.conftest import INSTANCES, ROOT
@@ -33,7 +34,7 @@ def mini(tmp_path_factory):
 def _write(insts, frame, out: Path) -> dict[str, bytes]:
     c = report.load_campaign(frame, insts, ROOT / "results" / "exact", name="mini",
                              algorithms=NAMES, n_runs=2, campaign_seed=7)  # fmt: skip
-    report.write_campaign(c, out)
+    write.write_campaign(c, out)
     return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
 
 

@@ -134,7 +134,7 @@ def test_score_scores_plans_without_re_allocating_them(tmp_path, monkeypatch):
 
 
 def test_scored_plans_at_200_areas_take_the_files_plans():
-    from grassland.app.score import scored_plans
+    from grassland.app.report.plans import scenario_plans
     from grassland.core.generator import generate
     from grassland.core.tours import nearest_neighbour_tour
 
@@ -145,7 +145,8 @@ def test_scored_plans_at_200_areas_take_the_files_plans():
     row = {"instance": inst.name, "algorithm": "greedy", "tour": inst.tour_to_ids(tour),
            "sigma": sigma.tolist(), "score": float(ev.restored), "energy": ev.total}  # fmt: skip
     sc = pd.DataFrame([row])
-    got = scored_plans(sc, [inst], pd.DataFrame(columns=["status", "tour", "sigma"]))
+    got = scenario_plans(sc, [inst], pd.DataFrame(columns=["status", "tour", "sigma"]),
+                         reallocate=False)
     (p,) = got.values()
     assert ev.feasible and p.shortest is not None and p.shortest.restored == ev.restored > 0
     assert p.optimal is not None and p.optimal.sigma == sigma.tolist()

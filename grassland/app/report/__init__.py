@@ -12,36 +12,15 @@
 - :mod:`.claims`: ``claims.md``, the paper's findings with verdicts derived from the tables;
 - :mod:`grassland.app.figures`: the figures, from the same :class:`Campaign`.
 
+- :mod:`.write`: the writers of a report: :func:`.write.write_campaign` (``grassland
+  compare``) and :func:`.write.write_scored` (``grassland score``). The package itself loads
+  only :mod:`.load`: the figures import :mod:`.load`, and :mod:`.write` imports the figures.
+
 Every number comes from the run store, whose plans were re-scored by the core evaluator.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from grassland.app import figures
-from grassland.app.report.claims import Claims
 from grassland.app.report.load import Campaign, load_campaign
-from grassland.app.report.readme import campaign_readme
-from grassland.app.report.render import write_table
-from grassland.app.report.tables import build_tables
-from grassland.core.io import atomic_write_text
 
-__all__ = ["Campaign", "load_campaign", "write_campaign"]
-
-
-def write_campaign(c: Campaign, out_dir: Path) -> list[Path]:
-    """Tables (``out_dir/tables``), figures (``out_dir/figures``) and ``out_dir/README.md`` of
-    one campaign; returns the paths written."""
-    tables = build_tables(c)
-    claims = Claims(c) if len(c.scored) else None
-    written: list[Path] = []
-    for t in tables:
-        written += write_table(t, out_dir / "tables")
-    atomic_write_text(out_dir / "README.md", campaign_readme(c, tables, claims))
-    written.append(out_dir / "README.md")
-    if claims is not None:
-        atomic_write_text(out_dir / "claims.md", claims.markdown())
-        written.append(out_dir / "claims.md")
-    written += figures.write_all(c, out_dir / "figures")
-    return written
+__all__ = ["Campaign", "load_campaign"]

@@ -7,6 +7,7 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 
+from grassland.app.anytime_figures import FIGURES as ANYTIME
 from grassland.app.report.claims import Claims
 from grassland.app.report.load import Campaign
 from grassland.app.report.names import label, ordered
@@ -35,8 +36,6 @@ NOT_CAMPAIGNS = ("exact", "bench", "campaign")
 def all_figures() -> tuple[tuple[str, str], ...]:
     """(stem, title) of every figure a campaign writes: :mod:`grassland.app.figures`, then
     :mod:`grassland.app.anytime_figures`."""
-    from grassland.app.anytime_figures import FIGURES as ANYTIME
-
     return FIGURES + ANYTIME
 
 
