@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from grassland.app.records import RunRecord, from_csv, to_csv
-from grassland.app.store import HEADER, Store
+from grassland.app.store import Store
 from grassland.core.errors import InputError
 from grassland.core.io import atomic_write_bytes, atomic_write_text
 
@@ -64,13 +64,8 @@ def _num(v: Any) -> str:
         return "" if math.isnan(float(v)) else repr(float(v))
     if isinstance(v, np.integer | np.bool_):
         return _num(v.item())
-    try:
-        import pandas as pd  # deferred: the CLI starts without pandas
-
-        if v is pd.NA:
-            return ""
-    except ImportError:  # pragma: no cover
-        pass
+    if _pandas_missing(v, nat=False):
+        return ""
     return str(v)
 
 
@@ -90,16 +85,16 @@ def _ids(v: Any) -> str:
 _KINDS = {f.name: str(f.metadata["kind"]) for f in fields(RunRecord)}
 
 
+def _pandas_missing(v: Any, *, nat: bool = True) -> bool:
+    """Is ``v`` pandas' ``NA`` (or ``NaT``, unless ``nat=False``)? Only a frame holds them, so
+    when pandas was never loaded no value is either (and this module does not load it to ask)."""
+    pd = sys.modules.get("pandas")
+    return pd is not None and (v is pd.NA or (nat and v is pd.NaT))
+
+
 def _missing(v: Any) -> bool:
     """``None``, ``pd.NA``, ``pd.NaT`` or a float NaN (what pandas puts where a value is absent)."""
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return True
-    try:
-        import pandas as pd  # deferred: the CLI starts without pandas
-
-        return v is pd.NA or v is pd.NaT
-    except ImportError:  # pragma: no cover - pandas is a dependency
-        return False
+    return v is None or (isinstance(v, float) and math.isnan(v)) or _pandas_missing(v)
 
 
 def _plain(kind: str | None, v: Any) -> Any:
@@ -148,11 +143,7 @@ def run_rows(runs: Any) -> list[list[Any]]:
 
 def _maybe_bool(v: Any) -> bool | None:
     """``None`` for a missing value (``None``, ``pd.NA``, NaN), else ``bool(v)``."""
-    import pandas as pd  # deferred: the CLI starts without pandas
-
-    if v is None or v is pd.NA or (isinstance(v, float) and math.isnan(v)):
-        return None
-    return bool(v)
+    return None if _missing(v) else bool(v)
 
 
 def history_points(history: Any) -> tuple[list[tuple[int, float | None, int]], list[int]]:
@@ -433,12 +424,3 @@ def read_compact(path: Path) -> list[RunRecord]:
         return from_csv(gzip.decompress(Path(path).read_bytes()).decode("utf-8"))
     except (OSError, ValueError, EOFError) as exc:
         raise InputError(f"{path}: not a file of compact runs ({exc})") from None
-
-
-def frame_of(runs: Sequence[RunRecord]) -> Any:
-    """Records as the frame :meth:`grassland.app.store.Store.frame` returns."""
-    import pandas as pd  # deferred: the CLI starts without pandas
-
-    df = pd.DataFrame({n: [getattr(r, n) for r in runs] for n in HEADER}, columns=list(HEADER))
-    df["feasible"] = df["feasible"].astype("boolean")
-    return df

@@ -45,6 +45,7 @@ import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -68,6 +69,15 @@ from grassland.core.solution import build_solution, dumps_solution, read_plan
 
 if TYPE_CHECKING:
     import pandas as pd
+
+
+def _pandas() -> ModuleType:
+    """pandas, imported on first use: the ``--help`` of compare, exact-set and references
+    loads this module, and the CLI's start-up paths load no pandas."""
+    import pandas  # heavy: the CLI's --help starts without it (tests/app/test_cli_startup.py)
+
+    return pandas
+
 
 #: The shipped references: the wheel's package data, else the clone's ``results/exact``
 #: (:mod:`grassland.app.data`).
@@ -149,7 +159,7 @@ def reference_frame(records: Iterable[RunRecord]) -> pd.DataFrame:
     """Reference records as the frame the ``.solu`` writer and the checker read: ``instance``,
     ``status`` (the exact status), ``restored`` (``None`` without a feasible plan),
     ``upper_bound``, ``gap``, ``seconds``, ``tour``, ``sigma``, in the records' order."""
-    import pandas as pd  # deferred: the CLI starts without pandas
+    pd = _pandas()
 
     rows = [Reference.of_record(r).row(_SOLU_FRAME) for r in records]
     return pd.DataFrame(rows, columns=_SOLU_FRAME)
@@ -202,7 +212,7 @@ def load_references(exact_dir: Path, names: Sequence[str] | None = None) -> pd.D
     ``sigma``. When two files give the same instance, an ``optimal`` row wins, then the tighter
     upper bound. A file that is not a reference file is an :class:`InputError`.
     """
-    import pandas as pd  # deferred: the CLI starts without pandas
+    pd = _pandas()
 
     cols = ["instance", *FRAME_COLUMNS]
     rows = [ref.row(cols) for path in reference_files(exact_dir)
@@ -217,7 +227,7 @@ def load_references(exact_dir: Path, names: Sequence[str] | None = None) -> pd.D
 
 
 def _empty_frame() -> pd.DataFrame:
-    import pandas as pd  # deferred: the CLI starts without pandas
+    pd = _pandas()
 
     return pd.DataFrame(columns=FRAME_COLUMNS, index=pd.Index([], name="instance"))
 
@@ -348,8 +358,6 @@ def read_solu_dir(
 def solu_lines(refs: pd.DataFrame) -> str:
     """``.solu`` text of a references frame (columns ``instance``, ``status``, ``restored``,
     ``upper_bound``), in its row order. Same lines as the labelling benchmark writes."""
-    import pandas as pd  # deferred: the CLI starts without pandas
-
     lines = []
     for row in refs.itertuples():
         if row.status == "optimal":
@@ -357,9 +365,9 @@ def solu_lines(refs: pd.DataFrame) -> str:
         elif row.status == "infeasible":
             lines.append(f"=inf= {row.instance}")
         else:
-            if pd.notna(row.restored):
+            if not _missing(row.restored):
                 lines.append(f"=best= {row.instance} {int(row.restored)}")
-            if pd.notna(row.upper_bound):
+            if not _missing(row.upper_bound):
                 lines.append(f"=bestdual= {row.instance} {int(math.floor(row.upper_bound))}")
     return "\n".join(lines) + "\n"
 
@@ -370,7 +378,7 @@ def references_from_solu(
     """References of ``names`` that only a ``.solu`` record gives, in the frame shape of
     :func:`load_references` (no plan: ``tour``/``sigma`` empty); the records of ``instances``
     (by name) are checked against them (:func:`check_record`)."""
-    import pandas as pd  # deferred: the CLI starts without pandas
+    pd = _pandas()
 
     recs = read_solu_dir(exact_dir, instances)
     found = [recs[name].reference() for name in names if name in recs]
@@ -441,7 +449,7 @@ def find_references(instances: Sequence[Instance], dirs: Sequence[Path]) -> pd.D
     """Exact references of ``instances`` from ``dirs`` (``*.csv`` first, then ``*.solu``), in the
     frame :func:`load_references` returns. The first folder that has a reference for an
     instance wins; a reference whose plan does not fit is dropped."""
-    import pandas as pd  # deferred: the CLI starts without pandas
+    pd = _pandas()
 
     names = [i.name for i in instances]
     frames = []
@@ -497,6 +505,15 @@ def _nan(v: Any) -> bool:
     return isinstance(v, float) and math.isnan(v)
 
 
+def _missing(v: Any) -> bool:
+    """What ``pd.isna`` says of one value of a frame: ``None``, a float NaN (numpy's too), or
+    pandas' ``NA``/``NaT`` (a frame holds those only once pandas is loaded)."""
+    if v is None or (isinstance(v, float | np.floating) and math.isnan(v)):
+        return True
+    pd = sys.modules.get("pandas")
+    return pd is not None and (v is pd.NA or v is pd.NaT)
+
+
 def _reference_frames(exact_dir: Path) -> list[tuple[Path, pd.DataFrame]]:
     """Every reference file of ``exact_dir`` (``*.csv`` of run records) with its frame of
     :func:`reference_frame`."""
@@ -507,7 +524,7 @@ def _reference_frames(exact_dir: Path) -> list[tuple[Path, pd.DataFrame]]:
 def _reference_rows(exact_dir: Path) -> pd.DataFrame:
     """Every reference row with the file it came from (``_source``), one per instance: the row
     that :func:`load_references` picks (optimal first, then the tighter bound)."""
-    import pandas as pd  # deferred: the CLI starts without pandas
+    pd = _pandas()
 
     frames = [df.assign(_source=path.name) for path, df in _reference_frames(exact_dir)]
     if not frames:

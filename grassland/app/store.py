@@ -281,12 +281,20 @@ class Store:
 
     def frame(self) -> pd.DataFrame:
         """All runs as a DataFrame (one column per record field; JSON columns decoded)."""
-        import pandas as pd  # deferred: the CLI starts without pandas
-        recs = self.records()
-        data = {name: [getattr(r, name) for r in recs] for name in HEADER}
-        df = pd.DataFrame(data, columns=list(HEADER))
-        df["feasible"] = df["feasible"].astype("boolean")
-        return df
+        return frame_of(self.records())
+
+
+def frame_of(runs: Iterable[RunRecord]) -> pd.DataFrame:
+    """Run records as a DataFrame: one column per record field (JSON columns decoded),
+    ``feasible`` a nullable boolean. :meth:`Store.frame` and the compact runs of
+    ``compare --baseline`` both read runs through it."""
+    import pandas as pd  # heavy: compare/export --help load this module and start without it
+
+    recs = list(runs)
+    data = {name: [getattr(r, name) for r in recs] for name in HEADER}
+    df = pd.DataFrame(data, columns=list(HEADER))
+    df["feasible"] = df["feasible"].astype("boolean")
+    return df
 
 
 def _verified_rows(
