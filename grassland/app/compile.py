@@ -16,6 +16,7 @@ import time
 
 from grassland.app import algorithms
 from grassland.core.instance import Area, Instance
+from grassland.formulations.labelling import root_upper_bound, solve_labelling
 
 
 def _tiny(n: int) -> Instance:
@@ -44,8 +45,6 @@ def main(argv: list[str] | None = None) -> int:
     # the labelling search's own kernels (expansion, bounds) run only on larger instances
     t = time.perf_counter()
     try:
-        from grassland.formulations.labelling import root_upper_bound, solve_labelling
-
         inst = _tiny(10)
         root_upper_bound(inst)
         solve_labelling(inst, None)

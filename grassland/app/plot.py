@@ -29,14 +29,16 @@ from grassland.core.solution import read_plan
 LENGTH_UNIT = "distance units of the instance file"
 
 
+def _figures() -> Any:
+    """:mod:`grassland.app.figures`: matplotlib's pyplot with the file backend (Agg) as
+    ``plt``, and ``figure_bytes``."""
+    from grassland.app import figures  # heavy: matplotlib; plot --help starts without it
+
+    return figures
+
+
 def _pyplot() -> Any:
-    """matplotlib's pyplot with the file backend (Agg)."""
-    import matplotlib  # heavy: plot --help and the CLI start without matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return _figures().plt
 
 
 def _axes(ax: Any) -> Any:
@@ -115,10 +117,8 @@ def figure_png(inst: Instance, plan: tuple[list[int], list[int]] | None, title: 
     else:
         plot_plan(inst, plan[0], plan[1], ax)
     ax.set_title(title, fontsize=9)
-    from grassland.app.figures import figure_bytes  # heavy: matplotlib, pandas (as above)
-
     try:
-        return figure_bytes(fig, "png")
+        return _figures().figure_bytes(fig, "png")
     finally:
         plt.close(fig)
 

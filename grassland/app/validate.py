@@ -21,6 +21,7 @@ from grassland.app import algorithms
 from grassland.core.errors import InputError
 from grassland.core.instance import MAX_AREAS, Instance, show
 from grassland.core.io import check_writable, same_file
+from grassland.heuristics.params import CoopDPParams, HeuristicParams
 
 #: Seeds are 63-bit: numpy's generators and the store take them as signed 64-bit integers.
 SEED_LIMIT = 2**63
@@ -179,9 +180,7 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
     target = spec.target
     kwargs = {**spec.preset, **params}
     if target == "grassland.heuristics.cooperative:solve":
-        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
-        from grassland.heuristics.cooperative import ALLOCATIONS
-        from grassland.heuristics.params import HeuristicParams
+        from grassland.heuristics.cooperative import ALLOCATIONS  # heavy: numba kernels
 
         allocation = kwargs.pop("allocation", "pbilm")
         if allocation not in ALLOCATIONS:
@@ -190,8 +189,7 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
             )
         HeuristicParams.from_kwargs(kwargs)
     elif target == "grassland.baselines.noncooperative:solve":
-        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
-        from grassland.baselines.noncooperative import parse_settings
+        from grassland.baselines.noncooperative import parse_settings  # heavy: OR-Tools, numba
 
         if kwargs.get("allocation") == "dp" and "max_evaluations" in params:
             # one exact allocation per direction: nothing to budget, so refused (as by greedy
@@ -201,24 +199,20 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
             )
         parse_settings(kwargs, limit)
     elif target == "grassland.heuristics.coop_dp:solve":
-        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
-        from grassland.heuristics.params import CoopDPParams
-
         CoopDPParams.from_kwargs(kwargs)
     elif target == "grassland.heuristics.greedy:greedy":
         if kwargs:
             raise InputError(f"takes no parameters, got {', '.join(sorted(kwargs))}")
     elif target == "grassland.app.warm_start:solve_exact":
-        # heavy: the solver's module (numba kernels, OR-Tools, Pyomo), loaded on use
-        from grassland.app.warm_start import INCUMBENTS
-        from grassland.formulations.exact import check_params
+        # heavy: numba kernels, HiGHS; the warm start's module loads the exact solver's
+        from grassland.app.warm_start import INCUMBENTS, exact
 
         incumbent = kwargs.pop("incumbent", "auto")
         if incumbent not in INCUMBENTS:
             raise InputError(
                 f"incumbent must be one of {', '.join(INCUMBENTS)}, got {incumbent!r}"
             )
-        check_params(kwargs)
+        exact.check_params(kwargs)
     # any other target (a plugin) validates its own parameters when it runs
 
 
