@@ -304,6 +304,8 @@ def rescore_dir(out_dir: Path, instances_dir: Path) -> list[Path]:
 def command(args: argparse.Namespace) -> int:
     out_dir: Path = args.out_dir
     if args.rescore:
+        if args.files:
+            raise InputError("--rescore: takes no instance files (it re-scores --out-dir)")
         if not out_dir.is_dir():
             raise InputError(f"--out-dir: {out_dir} is not a folder")
         written = rescore_dir(out_dir, args.instances_dir)
@@ -336,9 +338,10 @@ def command(args: argparse.Namespace) -> int:
     instances = [inst for _, inst in pairs]
     tasks = proof_tasks(instances, time_limit, threads, method, memory,
                         isolate=scheduler is None)  # Dask workers are threaded: no forking
-    if capped is not None:
+    quiet = bool(getattr(args, "quiet", False))
+    if capped is not None and not quiet:
         print(f"grassland: {capped}", file=sys.stderr)
-    if scheduler is not None or jobs > 1:
+    if (scheduler is not None or jobs > 1) and not quiet:
         where = f"Dask at {scheduler}" if scheduler else f"{jobs} local processes"
         print(f"{len(tasks)} proof(s) on {where}", file=sys.stderr, flush=True)
     done: dict[str, RunRecord] = {}

@@ -151,6 +151,7 @@ def test_a_failed_task_is_an_error_row_and_exit_1(tmp_path: Path) -> None:
         (["--n", "5", "--name", "a"], "--name: only with instance files"),
         (["x.json", "--name", "../a"], "--name: expected a plain file stem"),
         (["missing.json", "--name", "a"], "missing.json"),
+        (["x.json", "--rescore"], "--rescore: takes no instance files"),
     ],
 )
 def test_bad_flags_exit_2_with_one_line(
