@@ -63,6 +63,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="GeoJSON polygons the UAV must not enter: circles inside are not sown, every leg "
         "is routed around them, and they are written into each .plan's geofence",
     )  # fmt: skip
+    plan.add_argument(
+        "--dem", type=Path, default=None, metavar="FILE.asc",
+        help="terrain: an ESRI ASCII grid in WGS 84 degrees (heights in metres); every waypoint "
+        "then flies the profile's altitude above the ground (default: above the take-off point)",
+    )  # fmt: skip
     plan.add_argument("--seed", type=int, default=0, help="seed of the algorithm (default 0)")
     plan.add_argument(
         "--time-limit", type=float, default=None, metavar="T",

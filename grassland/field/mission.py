@@ -231,22 +231,30 @@ def sowing_delay_s(seconds: float) -> float:
 
 
 def qgc_plan(
-    plan: TripPlan, model: FieldModel, fence: Mapping[str, Any] | None = None
-) -> dict[str, Any]:
-    """The QGroundControl plan of one trip (format in the module docstring)."""
+    plan: TripPlan, model: FieldModel, fence: Mapping[str, Any] | None = None,
+    dem: Any = None,
+) -> dict[str, Any]:  # fmt: skip
+    """The QGroundControl plan of one trip (format in the module docstring). With ``dem``
+    (:class:`grassland.field.dem.Dem`) every positioned item stays ``altitude_m`` above the
+    ground: ``altitude_m + ground(point) - ground(base)`` above the take-off point, the ground
+    read at the item's own rounded position."""
     p = model.profile
     alt = float(p.altitude_m)
     base_lon, base_lat = model.site.base_lonlat
     items: list[dict[str, Any]] = []
+    base_ground = None if dem is None else float(dem.ground(base_lon, base_lat)[0])
 
     def nav(command: int, lonlat: Sequence[float]) -> None:
-        lon, lat = float(lonlat[0]), float(lonlat[1])
+        lon, lat = round(float(lonlat[0]), 8), round(float(lonlat[1]), 8)
+        z = alt
+        if dem is not None and base_ground is not None:
+            z = round(alt + float(dem.ground(lon, lat)[0]) - base_ground, 3)
         items.append(
             _item(
                 len(items) + 1,
                 command,
                 FRAME_GLOBAL_RELATIVE_ALT,
-                [0, 0, 0, None, round(lat, 8), round(lon, 8), alt],
+                [0, 0, 0, None, lat, lon, z],
             )  # fmt: skip
         )
 

@@ -205,8 +205,9 @@ def _compute(args: argparse.Namespace, inputs: _Inputs) -> tuple[dict[str, bytes
 PLAN_SHARE = 0.6
 
 
-#: The profile, the site as planned (no-fly zones cut out), the no-fly zones and the site as read
-_Inputs = tuple[Any, Any, Any, Any]
+#: The profile, the site as planned (no-fly zones cut out), the no-fly zones, the site as read
+#: and the terrain (grassland.field.dem.Dem or None)
+_Inputs = tuple[Any, Any, Any, Any, Any]
 
 
 def _read_inputs(args: argparse.Namespace) -> _Inputs:
@@ -220,7 +221,20 @@ def _read_inputs(args: argparse.Namespace) -> _Inputs:
 
         nofly = read_no_fly(args.no_fly, site)
         raw_site, site = site, apply_no_fly(site, nofly)
-    return profile, site, nofly, raw_site
+    dem = None
+    if getattr(args, "dem", None) is not None:
+        import numpy as np
+
+        from .dem import read_dem
+
+        dem = read_dem(args.dem)
+        # the base and every circle to sow: a grid that misses the site, or NODATA under it,
+        # is refused now; a waypoint of a route around a no-fly zone is checked when written
+        pts = [np.asarray(site.base_lonlat, dtype=float).reshape(1, 2)]
+        pts += [site.to_lonlat(np.asarray(a.circles)) for a in site.areas if len(a.circles)]
+        lonlat = np.vstack(pts)
+        dem.ground(lonlat[:, 0], lonlat[:, 1])
+    return profile, site, nofly, raw_site, dem
 
 
 def _plan(args: argparse.Namespace, inputs: _Inputs, say: Any,
@@ -230,7 +244,7 @@ def _plan(args: argparse.Namespace, inputs: _Inputs, say: Any,
 
     from grassland.core import budget
 
-    profile, site, nofly, raw_site = inputs
+    profile, site, nofly, raw_site, dem = inputs
     speed, from_deg = args.wind_parsed
     if profile.max_wind_m_s is not None and speed > profile.max_wind_m_s:
         check_limits(FieldModel(site, profile))  # the other limits first, then the wind's line
@@ -267,8 +281,9 @@ def _plan(args: argparse.Namespace, inputs: _Inputs, say: Any,
     owner, makespan = assign_lpt([p.flight_time_s for p in plans], args.uavs, profile.turnaround_s)
     plans = [_with_uav(p, u) for p, u in zip(plans, owner, strict=True)]
     outcome = _Outcome(
-        model, plans, args, bound, built, makespan, runtime, nofly=nofly, raw_site=raw_site
-    )
+        model, plans, args, bound, built, makespan, runtime, nofly=nofly, raw_site=raw_site,
+        dem=dem,
+    )  # fmt: skip
     if say is not None and len(plans) > 1:
         say(f"writing the files of {len(plans)} trips")
     return plans, outcome
@@ -332,6 +347,8 @@ class _Outcome:
     no_map: frozenset[int] = frozenset()  # trips whose map was skipped at the time limit
     nofly: Any = None  # the no-fly zones (grassland.field.nofly.NoFly) or None
     raw_site: Any = None  # the site before the no-fly zones took circles out
+    dem: Any = None  # the terrain (grassland.field.dem.Dem) or None
+    relative_alt_m: tuple[float, float] | None = None  # waypoint altitudes above take-off
 
 
 def _summary(o: _Outcome) -> dict[str, Any]:
@@ -357,6 +374,14 @@ def _summary(o: _Outcome) -> dict[str, Any]:
             "planned": model.wind_charge,
         },
         "battery_kept_back_J": model.battery_margin_j,
+        "terrain": None
+        if o.dem is None
+        else {
+            "dem": str(o.dem.path),
+            "takeoff_ground_m": float(o.dem.ground(*model.site.base_lonlat)[0]),
+            "altitude_above_ground_m": p.altitude_m,
+            "altitude_above_takeoff_m": list(o.relative_alt_m or ()),
+        },
         "no_fly_zones": 0 if o.nofly is None else len(o.nofly.zones_lonlat),
         "mode": "until-done" if args.until_done else "single trip",
         "algorithm": args.algorithm,
@@ -446,9 +471,12 @@ def _render(o: _Outcome) -> tuple[dict[str, bytes], _Outcome]:
     from .nofly import geofence
 
     fence = geofence(o.nofly)
+    heights: list[float] = []
     for pl in plans:
         stem = f"trip-{pl.number:02d}"
-        files[f"{stem}.plan"] = dumps(qgc_plan(pl, model, fence)).encode()
+        mission = qgc_plan(pl, model, fence, o.dem)
+        heights += [it["params"][6] for it in mission["mission"]["items"] if it["frame"] == 3]
+        files[f"{stem}.plan"] = dumps(mission).encode()
         kml = trip_kml(pl, model)
         files[f"{stem}.kml"] = kml.encode()
         files[f"{stem}.kmz"] = kmz_bytes(kml)
@@ -464,7 +492,7 @@ def _render(o: _Outcome) -> tuple[dict[str, bytes], _Outcome]:
             skipped.add(pl.number)
             continue
         files[f"trip-{pl.number:02d}.png"] = figure_png(plan_figure(model, plans, focus=pl.number))
-    o = replace(o, no_map=frozenset(skipped))
+    o = replace(o, no_map=frozenset(skipped), relative_alt_m=(min(heights), max(heights)))
     files["plan.json"] = dumps(_summary(o)).encode()
     return files, o
 
@@ -572,6 +600,13 @@ def _report(o: _Outcome, files: Mapping[str, bytes]) -> None:
         print(
             f"no-fly     {len(o.nofly.zones_lonlat)} zones (kept {MARGIN_NOTE}): {routed} moves "
             f"routed around them, {lost} circles inside them not sown; in each .plan's geofence"
+        )
+    if o.dem is not None and o.relative_alt_m is not None:
+        lo, hi = o.relative_alt_m
+        print(
+            f"terrain    {o.dem.path}: take-off ground "
+            f"{float(o.dem.ground(*site.base_lonlat)[0]):.1f} m; waypoints {p.altitude_m:g} m "
+            f"above the ground, {lo:.1f} to {hi:.1f} m above take-off (climbs not charged)"
         )
     if model.wind_m_s > 0:
         print(
