@@ -10,9 +10,13 @@ The circle check reads every ``import`` statement of the package, those inside f
 (an import deferred into a function still ties the two modules), and fails on any set of
 modules that import each other in a loop. ``--imports`` lists instead the imports made inside
 functions, per file (they are kept for heavy or optional modules, each with its reason).
+``--layers`` prints the picture of the layers drawn from the same graph (a mermaid flowchart:
+an arrow per pair of layers that some module imports across, labelled with the number of
+modules that do), and ``--sizes`` the largest modules and the longest functions (lines, by
+``ast``): the numbers of ``docs/architecture.md``.
 
-Usage: ``python tools/lint_imports.py [--root DIR] [--imports]`` (exit 0: contracts kept and
-no circle, 1: broken).
+Usage: ``python tools/lint_imports.py [--root DIR] [--imports | --layers | --sizes]`` (exit 0:
+contracts kept and no circle, 1: broken).
 """
 
 from __future__ import annotations
@@ -139,12 +143,92 @@ def check_circles(root: Path) -> int:
     return 1 if found else 0
 
 
+#: The layers of the picture, top first: a module's layer is the longest prefix that names it.
+LAYERS = {
+    "grassland.cli": ("cli", "grassland/cli.py: the grassland command"),
+    "grassland.__main__": ("cli", ""),
+    "grassland.field": ("field", "grassland/field: field plan"),
+    "grassland.app": ("app", "grassland/app: CLI, registry, runner, campaigns, store, reports"),
+    "grassland.formulations": ("formulations", "formulations: MILP, labelling, ng-route bound"),
+    "grassland.baselines": ("baselines", "baselines: OR-Tools tours"),
+    "grassland.heuristics": ("heuristics", "heuristics: HA, PBIL, MRELS, ILS, coop-dp, multitrip"),
+    "grassland.core": ("core", "grassland/core: Instance, evaluator, allocation, files"),
+    "grassland": ("package", "grassland/__init__.py: the core's names, loaded on use"),
+}
+
+
+def layer_of(module: str) -> str:
+    best = max((p for p in LAYERS if module == p or module.startswith(p + ".")), key=len)
+    return LAYERS[best][0]
+
+
+def layer_edges(edges: dict[str, set[str]]) -> dict[tuple[str, str], set[str]]:
+    """Per pair of layers (importer, imported), the modules of the first that import the
+    second (every import statement, those inside functions too)."""
+    out: dict[tuple[str, str], set[str]] = {}
+    for a, targets in edges.items():
+        for b in targets:
+            la, lb = layer_of(a), layer_of(b)
+            if la != lb:
+                out.setdefault((la, lb), set()).add(a)
+    return out
+
+
+def mermaid(edges: dict[str, set[str]]) -> str:
+    """The layers as a mermaid flowchart, top first; each arrow labelled with the number of
+    modules that import across it."""
+    order = list(dict.fromkeys(v[0] for v in LAYERS.values()))
+    titles = {v[0]: v[1] for v in LAYERS.values() if v[1]}
+    pairs = layer_edges(edges)
+    lines = ["flowchart TD"]
+    drawn: set[str] = set()
+    for la, lb in sorted(pairs, key=lambda p: (order.index(p[0]), order.index(p[1]))):
+        left = la if la in drawn else f'{la}["{titles[la]}"]'
+        right = lb if lb in drawn else f'{lb}["{titles[lb]}"]'
+        drawn |= {la, lb}
+        lines.append(f"    {left} -->|{len(pairs[(la, lb)])}| {right}")
+    return "\n".join(lines)
+
+
+def sizes(root: Path, top: int = 10) -> str:
+    """The ``top`` largest modules (lines) and longest functions (lines, parameters) of the
+    package, as markdown lists."""
+    rows: list[tuple[int, str]] = []
+    funcs: list[tuple[int, str, int]] = []
+    for name, path in modules(root).items():
+        text = path.read_text(encoding="utf-8")
+        rows.append((len(text.splitlines()), name))
+        for fn in ast.walk(ast.parse(text)):
+            if isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+                a = fn.args
+                n_args = len(a.posonlyargs) + len(a.args) + len(a.kwonlyargs)
+                length = (fn.end_lineno or fn.lineno) - fn.lineno + 1
+                funcs.append((length, f"{name}.{fn.name}", n_args))
+    out = [f"{len(rows)} modules, {sum(n for n, _ in rows)} lines; the largest:"]
+    out += [f"- {name}: {n} lines" for n, name in sorted(rows, reverse=True)[:top]]
+    out.append("the longest functions:")
+    out += [f"- {name}: {n} lines, {k} parameters"
+            for n, name, k in sorted(funcs, reverse=True)[:top]]  # fmt: skip
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python tools/lint_imports.py", description=__doc__)
     p.add_argument("--root", type=Path, default=Path(__file__).resolve().parents[1])
-    p.add_argument("--imports", action="store_true",
-                   help="list the imports made inside functions, per file, and their count")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--imports", action="store_true",
+                      help="list the imports made inside functions, per file, and their count")
+    what.add_argument("--layers", action="store_true",
+                      help="print the layers and the imports between them (mermaid)")
+    what.add_argument("--sizes", action="store_true",
+                      help="print the largest modules and the longest functions")
     args = p.parse_args(argv)
+    if args.layers:
+        print(mermaid(graph(args.root)[0]))
+        return 0
+    if args.sizes:
+        print(sizes(args.root))
+        return 0
     if args.imports:
         _, inside = graph(args.root)
         for name in sorted(inside, key=lambda m: (-len(inside[m]), m)):

@@ -3,6 +3,7 @@ module of the package into the top-level ``grassland.cli``, breaks the lint."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -79,3 +80,46 @@ def test_imports_of_the_top_and_of_the_field_break_their_contracts(tmp_path: Pat
         assert any(contract in line for line in broken), out.stdout
     for module in ("grassland.app.store", "grassland.field.geo"):
         assert f"{module} -> grassland.cli" in out.stdout, out.stdout
+
+
+def test_the_picture_of_the_layers_is_drawn_from_the_imports(tmp_path: Path) -> None:
+    """``--layers``: an arrow per pair of layers some module imports across, counted; a
+    planted import from the core into the app adds the arrow the contracts forbid."""
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import lint_imports as li
+    finally:
+        sys.path.pop(0)
+    edges, _ = li.graph(ROOT)
+    picture = li.mermaid(edges)
+    assert picture.startswith("flowchart TD\n")
+    arrows = {(m[1], m[2]) for m in re.finditer(r"^ +(\w+)(?:\[[^]]*\])? -->\|\d+\| (\w+)",
+                                                picture, re.MULTILINE)}  # fmt: skip
+    assert {("cli", "app"), ("cli", "field"), ("app", "core"), ("heuristics", "core")} <= arrows
+    assert not any(line.strip().startswith("core -->") for line in picture.splitlines())
+    planted = {k: set(v) for k, v in edges.items()}
+    planted["grassland.core.tours"].add("grassland.app.store")
+    assert "core -->|1| app" in li.mermaid(planted)
+    assert li.layer_of("grassland.app.report.load") == "app"
+    assert li.layer_of("grassland.__main__") == "cli"
+    assert li.layer_of("grassland._numba_cache") == "package"
+
+
+def test_sizes_count_lines_and_parameters(tmp_path: Path) -> None:
+    pkg = tmp_path / "grassland"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    code = "def f(a, b, *, c):\n    x = 1\n    return x\n\n\ndef g():\n    pass\n"
+    (pkg / "m.py").write_text(code)
+    for folder in ("formulations", "heuristics", "baselines"):
+        (tmp_path / folder).mkdir()
+    out = _sizes(tmp_path)
+    assert "2 modules, 7 lines" in out
+    assert "- grassland.m.f: 3 lines, 3 parameters" in out.splitlines()[-2]
+
+
+def _sizes(root: Path) -> str:
+    cmd = [sys.executable, str(ROOT / "tools" / "lint_imports.py"), "--root", str(root), "--sizes"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
