@@ -461,7 +461,11 @@ def trip_kml(plan: TripPlan, model: FieldModel) -> str:
     """One trip as KML 2.2 (simplekml): the areas it sows (polygons), the flight path (a line at
     the mission altitude above ground) and one point per unit circle with its seed, in WGS 84
     lon/lat as KML requires. DJI's planning tools (DJI Terra, the Agras remote controller) import
-    KML/KMZ field boundaries and lines; the sowing itself is set up there."""
+    KML/KMZ field boundaries and lines; the sowing itself is set up there.
+
+    KML 2.2 keeps longitudes in [-180, 180] (OGC 07-147r2, ``kml:longitude``): an area or a path
+    across the antimeridian is cut there, as in ``route.geojson`` (:func:`split_antimeridian`),
+    an area into one polygon per side, the path into a ``MultiGeometry`` of lines."""
     import simplekml
 
     p = model.profile
@@ -469,7 +473,9 @@ def trip_kml(plan: TripPlan, model: FieldModel) -> str:
     doc = kml.document
     for stop in plan.stops:
         area = model.site.areas[stop.area]
-        geom = shapely.transform(area.polygon, lambda xy: model.site.to_lonlat(xy))
+        geom = split_antimeridian(
+            shapely.transform(area.polygon, lambda xy: model.site.to_lonlat(xy, continuous=True))
+        )
         for poly in getattr(geom, "geoms", [geom]):
             pol = doc.newpolygon(
                 name=f"area {area.id}: {area.name}",
@@ -479,11 +485,17 @@ def trip_kml(plan: TripPlan, model: FieldModel) -> str:
             pol.description = (
                 f"degradation {area.degradation:g}; {stop.sigma} unit circles this trip"
             )
-    line = doc.newlinestring(name=f"trip {plan.number:02d} path")
-    line.coords = [
-        (*xy, float(p.altitude_m)) for xy in _kml_coords(model.site.to_lonlat(plan.path))
-    ]
-    line.altitudemode = simplekml.AltitudeMode.relativetoground
+    path = model.site.to_lonlat(plan.path, continuous=True)
+    parts = [path]
+    if path.shape[0] >= 2 and not (np.abs(path[:, 0]) <= 180.0).all():
+        cut = split_antimeridian(shapely.LineString(path))
+        parts = [np.asarray(g.coords) for g in getattr(cut, "geoms", [cut])]
+    name = f"trip {plan.number:02d} path"
+    holder = doc if len(parts) == 1 else doc.newmultigeometry(name=name)
+    for part in parts:
+        line = holder.newlinestring(name=name) if holder is doc else holder.newlinestring()
+        line.coords = [(*xy, float(p.altitude_m)) for xy in _kml_coords(part)]
+        line.altitudemode = simplekml.AltitudeMode.relativetoground
     for stop in plan.stops:
         area = model.site.areas[stop.area]
         q = p.seed_kg(area.degradation)
