@@ -99,6 +99,20 @@ def graph(root: Path) -> tuple[dict[str, set[str]], dict[str, list[tuple[int, st
     return edges, inside
 
 
+def string_imports(root: Path) -> list[tuple[str, int, str]]:
+    """``importlib.import_module("grassland...")`` calls with a literal name: imports of the
+    package that the import graph (and import-linter) cannot see, as (module, line, target)."""
+    out = []
+    for name, path in modules(root).items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute | ast.Name)
+                    and getattr(node.func, "attr", getattr(node.func, "id", "")) == "import_module"
+                    and node.args and isinstance(node.args[0], ast.Constant)
+                    and str(node.args[0].value).startswith("grassland")):  # fmt: skip
+                out.append((name, node.lineno, str(node.args[0].value)))
+    return out
+
+
 def circles(edges: dict[str, set[str]]) -> list[list[str]]:
     """The sets of two or more modules that import each other in a loop (Tarjan's strongly
     connected components)."""
@@ -236,6 +250,10 @@ def main(argv: list[str] | None = None) -> int:
                   + ", ".join(f"{line} {what}" for line, what in inside[name]))
         print(f"{sum(len(v) for v in inside.values())} imports inside functions, "
               f"in {len(inside)} modules")
+        named = string_imports(args.root)
+        for module, line, target in named:
+            print(f"string import: {module}:{line} loads {target} by name (not in the graph)")
+        print(f"{len(named)} string imports of the package")
         return 0
     with tempfile.TemporaryDirectory() as tmp:
         tree = build_tree(args.root, Path(tmp))

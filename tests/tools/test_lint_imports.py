@@ -123,3 +123,21 @@ def _sizes(root: Path) -> str:
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     return proc.stdout
+
+
+def test_string_imports_of_the_package_are_listed(tmp_path: Path) -> None:
+    """An ``importlib.import_module("grassland...")`` with a literal name is no edge of the graph;
+    ``--imports`` names it (a name outside the package is not listed)."""
+    pkg = tmp_path / "grassland"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "m.py").write_text("import importlib\n\n\ndef f():\n"
+                              "    importlib.import_module('grassland.x')\n"
+                              "    return importlib.import_module('json')\n")  # fmt: skip
+    for folder in ("formulations", "heuristics", "baselines"):
+        (tmp_path / folder).mkdir()
+    cmd = [sys.executable, str(ROOT / "tools" / "lint_imports.py"), "--root", str(tmp_path),
+           "--imports"]  # fmt: skip
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60).stdout
+    assert "string import: grassland.m:5 loads grassland.x by name" in out
+    assert "1 string imports of the package" in out
