@@ -7,7 +7,8 @@ finds modules by walking the root package's folder, so this script builds that p
 installer lays it out (a temporary tree of symbolic links) and lints it there.
 
 The circle check reads every ``import`` statement of the package, those inside functions too
-(an import deferred into a function still ties the two modules), and fails on any set of
+(an import deferred into a function still ties the two modules), and every
+``importlib.import_module("grassland...")`` with a literal name, and fails on any set of
 modules that import each other in a loop. ``--imports`` lists instead the imports made inside
 functions, per file (they are kept for heavy or optional modules, each with its reason).
 ``--layers`` prints the picture of the layers drawn from the same graph (a mermaid flowchart:
@@ -96,6 +97,11 @@ def graph(root: Path) -> tuple[dict[str, set[str]], dict[str, list[tuple[int, st
             what = (", ".join(a.name for a in node.names) if isinstance(node, ast.Import)
                     else "." * node.level + (node.module or ""))  # fmt: skip
             inside.setdefault(name, []).append((node.lineno, what))
+    for name, _line, target in string_imports(root):  # a tie too, though no statement says it
+        while target and target not in mods:
+            target = target.rpartition(".")[0]
+        if target and target != name:
+            edges[name].add(target)
     return edges, inside
 
 
@@ -252,7 +258,8 @@ def main(argv: list[str] | None = None) -> int:
               f"in {len(inside)} modules")
         named = string_imports(args.root)
         for module, line, target in named:
-            print(f"string import: {module}:{line} loads {target} by name (not in the graph)")
+            print(f"string import: {module}:{line} loads {target} by name (import-linter does "
+                  "not see it; the circle check does)")
         print(f"{len(named)} string imports of the package")
         return 0
     with tempfile.TemporaryDirectory() as tmp:

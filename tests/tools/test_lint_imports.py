@@ -126,8 +126,8 @@ def _sizes(root: Path) -> str:
 
 
 def test_string_imports_of_the_package_are_listed(tmp_path: Path) -> None:
-    """An ``importlib.import_module("grassland...")`` with a literal name is no edge of the graph;
-    ``--imports`` names it (a name outside the package is not listed)."""
+    """An ``importlib.import_module("grassland...")`` with a literal name is an edge of the
+    circle check's graph, and ``--imports`` names it (a name outside the package is not)."""
     pkg = tmp_path / "grassland"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
@@ -140,4 +140,11 @@ def test_string_imports_of_the_package_are_listed(tmp_path: Path) -> None:
            "--imports"]  # fmt: skip
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=60).stdout
     assert "string import: grassland.m:5 loads grassland.x by name" in out
+    (pkg / "x.py").write_text("from grassland import m\n")
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import lint_imports as li
+    finally:
+        sys.path.pop(0)
+    assert li.circles(li.graph(tmp_path)[0]) == [["grassland.m", "grassland.x"]]
     assert "1 string imports of the package" in out
