@@ -29,6 +29,7 @@ from typing import Protocol
 
 import numba
 import numpy as np
+from scipy.sparse import csc_array, hstack
 
 from grassland.core import budget
 from grassland.core.allocation import InstanceArrays, greedy_allocation
@@ -413,8 +414,7 @@ def cover_lower_bound(
     indices, e.g. the packing's) and over the relaxation's own best columns, added round after
     round (column generation) until none improves it, or ``seconds`` / :data:`COVER_ROUNDS`
     run out: every round's ``(pi . cap) / U`` is valid, the best is kept."""
-    from scipy.optimize import linprog
-    from scipy.sparse import csc_array, hstack
+    from scipy.optimize import linprog  # deferred: 0.55 s, and only if a bound is left to find
 
     n = inst.n
     cap = np.asarray(inst.cap, dtype=float)
@@ -1458,13 +1458,15 @@ def _cover(eng: _Engine, plan: Packed, bound: int) -> Packed | None:
     skips the stop), which only lowers energy and seed, so every trip still fits. Returns the
     plan if it has fewer trips than ``plan``, else None. It can only help: ``plan`` itself is
     a solution of the program."""
+    # deferred: 0.55 s, and only when the packing stays above the bound
     from scipy.optimize import Bounds, LinearConstraint, milp
-    from scipy.sparse import csc_array
 
     cols = list(eng.pool.values())
     if len(cols) <= len(plan):
         return None
-    rows, colidx, vals = [], [], []
+    rows: list[int] = []
+    colidx: list[int] = []
+    vals: list[float] = []
     for j, (o, s) in enumerate(cols):
         rows.extend(int(a) for a in o)
         colidx.extend([j] * o.size)

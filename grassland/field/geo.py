@@ -32,8 +32,9 @@ from shapely.geometry.base import BaseGeometry
 from shapely.validation import explain_validity
 
 from grassland import InputError
+from grassland.core.io import loads_strict, read_text
 
-from .packing import pack_circles, seeding_centre
+from .packing import check_size, pack_circles, seeding_centre
 
 #: ``crs`` names meaning WGS 84 longitude/latitude (legacy GeoJSON 2008 member).
 LONLAT_CRS = {
@@ -409,8 +410,6 @@ def project_site(
         e, n = fwd.transform(wrap_lon(xy[:, 0], ref), xy[:, 1])
         return np.column_stack((np.asarray(e) - ox, np.asarray(n) - oy))
 
-    from .packing import check_size
-
     areas: list[FieldArea] = []
     skipped: list[tuple[int, str]] = []
     polys: list[tuple[int, BaseGeometry]] = []
@@ -482,8 +481,6 @@ def site_name(path: Path) -> str:
 
 def read_site(path: str | Path, base: tuple[float, float], circle_radius_m: float) -> Site:
     """Read, validate and project a GeoJSON file of degraded areas."""
-    from grassland.core.io import loads_strict, read_text
-
     p = Path(path)
     text = read_text(p)
     data = loads_strict(text, str(p))

@@ -22,6 +22,7 @@ import os
 import pickle
 import select
 import signal
+import sys
 import time
 import traceback
 from collections.abc import Callable
@@ -88,8 +89,6 @@ def run(
     if not runner.isolation_available():
         kind, payload = _outcome(fn, time_limit, memory_limit, passthrough)
         return _answer(kind, payload)  # type: ignore[no-any-return]
-    import sys
-
     if warm is not None:
         runner.warm_up(warm)  # load its kernels here: every child inherits them
     sys.stdout.flush()

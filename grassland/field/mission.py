@@ -34,8 +34,10 @@ time of day" to ArduPilot, so the delay is never below 1 ms.
 
 from __future__ import annotations
 
+import io
 import json
 import math
+import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -466,7 +468,7 @@ def trip_kml(plan: TripPlan, model: FieldModel) -> str:
     KML 2.2 keeps longitudes in [-180, 180] (OGC 07-147r2, ``kml:longitude``): an area or a path
     across the antimeridian is cut there, as in ``route.geojson`` (:func:`split_antimeridian`),
     an area into one polygon per side, the path into a ``MultiGeometry`` of lines."""
-    import simplekml
+    import simplekml  # deferred: only the KML needs it (0.04 s)
 
     p = model.profile
     kml = simplekml.Kml(name=f"{model.site.name} trip {plan.number:02d}")
@@ -511,9 +513,6 @@ def _kml_coords(coords: Any) -> list[tuple[float, float]]:
 
 def kmz_bytes(kml_text: str) -> bytes:
     """A KMZ: the KML as ``doc.kml`` in a zip (deterministic: fixed timestamp)."""
-    import io
-    import zipfile
-
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         info = zipfile.ZipInfo("doc.kml", date_time=(1980, 1, 1, 0, 0, 0))

@@ -24,6 +24,7 @@ from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
 from grassland import InputError
+from grassland.core.io import loads_strict, read_text
 
 from .geo import Site, wrap_lon
 from .packing import seeding_centre
@@ -116,8 +117,6 @@ class NoFly:
 
 def read_no_fly(path: str | Path, site: Site) -> NoFly:
     """Read the zones of ``path`` and project them onto ``site``'s local metres."""
-    from grassland.core.io import loads_strict, read_text
-
     data = loads_strict(read_text(Path(path)), str(path))
     feats = data.get("features") if isinstance(data, dict) else None
     if isinstance(data, dict) and data.get("type") == "Feature":

@@ -18,6 +18,9 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
+from grassland import InputError
+from grassland.core import budget
+
 _ANGLES_DEG = tuple(range(0, 60, 10))
 _OFFSETS = 4  # offsets per lattice axis
 
@@ -74,8 +77,6 @@ def pack_circles(poly: BaseGeometry, r: float) -> np.ndarray:
     shapely.prepare(inner)
     angles = [_long_axis(poly)] + [math.radians(a) for a in _ANGLES_DEG]
     best: tuple[int, np.ndarray, np.ndarray, np.ndarray] | None = None
-    from grassland.core import budget
-
     for angle in angles:
         if best is not None and budget.expired():  # the plan's time limit: keep the best so far
             break
@@ -125,8 +126,6 @@ def lattice_points(poly: BaseGeometry, r: float) -> float:
 
 def check_size(polys: list[tuple[int, BaseGeometry]], r: float) -> None:
     """Refuse, with one line, a site whose packing would not fit the limits above."""
-    from grassland import InputError
-
     total = 0.0
     for area_id, poly in polys:
         pts = lattice_points(poly, r)

@@ -7,18 +7,30 @@ written, each through a temporary file in the output folder and a rename.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import math
 import os
 import re
 import shutil
 import sys
 import tempfile
+import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from grassland import InputError, Instance, Result
+import numpy as np
 
+from grassland import InputError, Instance, Result
+from grassland.app import validate
+from grassland.core import budget
+from grassland.core.instance import dumps_instance
+from grassland.core.solution import build_solution, dumps_solution
+
+from . import guard
+from .dem import read_dem
 from .geo import parse_base, read_site
 from .mission import (
     PLAN_FORMAT,
@@ -31,6 +43,7 @@ from .mission import (
     trip_kml,
 )
 from .model import FieldModel
+from .nofly import MARGIN_M, apply_no_fly, geofence, read_no_fly
 from .profiles import load_profile
 from .trips import (
     LowerBound,
@@ -41,11 +54,12 @@ from .trips import (
     trip_lower_bound,
 )
 
-MARGIN_NOTE = "5 m clear"  # grassland.field.nofly.MARGIN_M, not imported: cli startup
+MARGIN_NOTE = f"{MARGIN_M:g} m clear"
 _TRIP_FILE = re.compile(r"^trip-\d+\.(plan|png|kml|kmz|instance\.json|solution\.json)$")
 
 
 def _registry() -> Any:
+    # deferred: the registry loads every algorithm's kernels, and the inputs are checked first
     from grassland.app import algorithms
 
     return algorithms
@@ -82,8 +96,6 @@ def parse_wind(text: str | None) -> tuple[float, float]:
         raise InputError(
             f"--wind: expected SPEED,FROM_DEG (m/s and degrees from north), got {text!r}"
         ) from None
-    import math
-
     if not (math.isfinite(speed) and math.isfinite(from_deg)) or speed < 0:
         raise InputError(f"--wind: speed must be a finite number >= 0, got {text!r}")
     return speed, from_deg % 360.0
@@ -92,8 +104,6 @@ def parse_wind(text: str | None) -> tuple[float, float]:
 def check_limits(model: FieldModel) -> None:
     """The profile's operating limits, one line each (exit 2): mission altitude, wind and the
     flight radius (every restorable circle within ``max_radius_m`` of the base)."""
-    import numpy as np
-
     p = model.profile
     if p.max_altitude_m is not None and p.altitude_m > p.max_altitude_m:
         raise InputError(
@@ -119,8 +129,6 @@ def check_limits(model: FieldModel) -> None:
 
 def _check_flags(args: argparse.Namespace) -> int:
     """Check every flag before any work; returns the memory limit in bytes."""
-    from grassland.app import validate
-
     args.wind_parsed = parse_wind(getattr(args, "wind", None))
     _registry().get(args.algorithm)  # unknown names fail before any work
     if args.uavs < 1:
@@ -151,16 +159,12 @@ def _solve_limit(share: float) -> float | None:
     """The time limit of one single-trip solve: ``share`` of what is left of the plan's deadline
     (at least a tenth of a second, so the algorithm returns its first plan), or none (the
     algorithm's own counted budget) when the plan has no time limit."""
-    from grassland.core import budget
-
     left = budget.time_left()
     return None if left is None else max(0.1, share * left)
 
 
 def plan_command(args: argparse.Namespace) -> int:
     memory = _check_flags(args)
-    from . import guard
-
     # the inputs are read and checked here, before the algorithm's kernels are loaded for the
     # guarded child: a bad file is refused in a fraction of a second, not after the warm-up
     inputs = _read_inputs(args)
@@ -180,12 +184,6 @@ def plan_command(args: argparse.Namespace) -> int:
 
 def _compute(args: argparse.Namespace, inputs: _Inputs) -> tuple[dict[str, bytes], str]:
     """Everything but the writing: read, plan and render (in the guarded process)."""
-    import contextlib
-    import io
-    import time
-
-    from grassland.core import budget
-
     start = time.perf_counter()
     say = _progress(args)
     limit = None if args.time_limit is None else PLAN_SHARE * args.time_limit
@@ -217,16 +215,10 @@ def _read_inputs(args: argparse.Namespace) -> _Inputs:
     site = read_site(args.areas, base, profile.circle_radius_m)
     nofly = raw_site = None
     if getattr(args, "no_fly", None) is not None:
-        from .nofly import apply_no_fly, read_no_fly
-
         nofly = read_no_fly(args.no_fly, site)
         raw_site, site = site, apply_no_fly(site, nofly)
     dem = None
     if getattr(args, "dem", None) is not None:
-        import numpy as np
-
-        from .dem import read_dem
-
         dem = read_dem(args.dem)
         # the base and every circle to sow: a grid that misses the site, or NODATA under it,
         # is refused now; a waypoint of a route around a no-fly zone is checked when written
@@ -240,10 +232,6 @@ def _read_inputs(args: argparse.Namespace) -> _Inputs:
 def _plan(args: argparse.Namespace, inputs: _Inputs, say: Any,
           start: float) -> tuple[list[TripPlan], _Outcome]:  # fmt: skip
     """Pack and plan (under the planning share of the time limit)."""
-    import time
-
-    from grassland.core import budget
-
     profile, site, nofly, raw_site, dem = inputs
     speed, from_deg = args.wind_parsed
     if profile.max_wind_m_s is not None and speed > profile.max_wind_m_s:
@@ -266,13 +254,11 @@ def _plan(args: argparse.Namespace, inputs: _Inputs, say: Any,
         excess = max(pl.flown.total_j for pl in plans) - profile.usable_energy_j
         if excess <= 0:
             break
-        from dataclasses import replace as _replace
-
         if speed > 0 and model.wind_charge != "worst":
-            model = _replace(model, wind_charge="worst")
+            model = replace(model, wind_charge="worst")
             why = "planning again with every leg into a headwind"
         else:
-            model = _replace(model, battery_margin_j=model.battery_margin_j + 1.05 * excess)
+            model = replace(model, battery_margin_j=model.battery_margin_j + 1.05 * excess)
             why = f"planning again with {model.battery_margin_j / 1e3:.0f} kJ kept back"
         if say is not None:
             say(f"a trip does not fit the battery as flown (+{excess / 1e3:.0f} kJ): {why}")
@@ -317,8 +303,6 @@ def _plan_trips(
 
 
 def _with_uav(plan: TripPlan, uav: int) -> TripPlan:
-    from dataclasses import replace
-
     return replace(plan, uav=uav)
 
 
@@ -456,20 +440,12 @@ def _summary(o: _Outcome) -> dict[str, Any]:
 def _render(o: _Outcome) -> tuple[dict[str, bytes], _Outcome]:
     """Every output file in memory. Under a time limit the trip maps come last and are skipped
     once the deadline has passed (``files.map`` of such a trip is null in plan.json)."""
-    from dataclasses import replace
-
-    from grassland.core import budget
-    from grassland.core.instance import dumps_instance
-    from grassland.core.solution import build_solution, dumps_solution
-
-    from .mapplot import figure_png, plan_figure
+    from .mapplot import figure_png, plan_figure  # deferred: matplotlib, for the maps alone
 
     model, plans, args = o.model, o.plans, o.args
     files: dict[str, bytes] = {}
     files["route.geojson"] = dumps(route_geojson(model, plans, _restored(plans))).encode()
     files["profile.json"] = dumps(model.profile.to_dict()).encode()
-    from .nofly import geofence
-
     fence = geofence(o.nofly)
     heights: list[float] = []
     for pl in plans:

@@ -433,6 +433,7 @@ def load_profile(spec: str | Path | None) -> UAVProfile:
         raise InputError(
             f"--uav: unknown profile {text!r}; choose from {', '.join(PROFILES)} or a .json file"
         )
+    # deferred: this module loads with the command line, grassland.core.io costs 0.14 s
     from grassland.core.io import loads_strict, read_text
 
     raw = read_text(path)
