@@ -44,7 +44,7 @@ from grassland.core.allocation import Allocation, exact_allocation, greedy_alloc
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
-from grassland.core.result import History, Result
+from grassland.core.result import History, Result, SearchStats, Stats
 from grassland.core.tours import tour_length
 
 from .ortools_tour import OrToolsParams, ortools_tour
@@ -284,22 +284,21 @@ def solve(
     settings = parse_settings(params, time_limit)
     deadline = None if time_limit is None else time.perf_counter() + time_limit
     rng = np.random.default_rng(seed)
-    stats: dict[str, Any] = {"tour_method": settings.tour, "allocation": settings.allocation}
+    search = SearchStats(tour_method=settings.tour, allocation=settings.allocation)
     if settings.tour == "ortools":
         _first_plan(inst)  # a plan for the guard before OR-Tools, which publishes nothing
         shortest, cached = ortools_tour(inst, settings.ortools, cache=settings.ortools_cache)
         tour = shortest.tour.copy()
         tour_s = shortest.seconds
-        stats.update(
-            ortools_stop=shortest.stop, ortools_scaled_cost=shortest.scaled_cost, tour_cached=cached
-        )
+        search = replace(search, ortools_stop=shortest.stop,
+                         ortools_scaled_cost=shortest.scaled_cost, tour_cached=cached)  # fmt: skip
     else:
         start = time.perf_counter()
         tour = _distance_ha(inst, settings.heuristic, rng)
         tour_s = time.perf_counter() - start
     if sorted(tour.tolist()) != list(range(inst.n)):
         raise RuntimeError(f"the {settings.tour} tour is not a permutation of the restorable areas")
-    stats.update(tour_length=tour_length(inst, tour), tour_s=tour_s)
+    search = replace(search, tour_length=tour_length(inst, tour), tour_s=tour_s)
 
     oriented = {"solver": [tour], "reverse": [tour[::-1].copy()]}.get(
         settings.direction, [tour, tour[::-1].copy()]
@@ -307,7 +306,7 @@ def solve(
     runs: list[_Allocated] = []
     hp = settings.heuristic
     if hp.max_evaluations is not None and settings.allocation == "dp":
-        stats["max_evaluations_ignored"] = True  # one exact allocation: nothing to budget
+        search = replace(search, max_evaluations_ignored=True)  # one exact allocation: no budget
     elif hp.max_evaluations is not None and len(oriented) == 2:  # each direction gets half
         hp = replace(hp, max_evaluations=max(1, hp.max_evaluations // 2))
     for t in oriented:
@@ -325,17 +324,19 @@ def solve(
         if _better(best, other):
             best = other
     if len(runs) == 2:
-        stats.update(
+        search = replace(
+            search,
             restored_solver_direction=runs[0].alloc.restored if runs[0].alloc.feasible else None,
             restored_reverse_direction=runs[1].alloc.restored if runs[1].alloc.feasible else None,
         )
-    stats["direction"] = (
+    direction = (
         settings.direction if len(runs) == 1 else ("solver" if best is runs[0] else "reverse")
     )
     evaluations = sum(r.evaluations for r in runs)
-    stats["evaluations"] = round(evaluations, 3)
     alloc_s = sum(r.seconds for r in runs)
-    stats["history_s"] = sum(r.history_seconds for r in runs)
+    search = replace(search, direction=direction,
+                     history_s=sum(r.history_seconds for r in runs))  # fmt: skip
+    stats = Stats(evaluations=round(evaluations, 3), search=search)
     history = _merge_history(runs, tour_s)
 
     if not best.alloc.feasible or best.alloc.sigma is None:

@@ -35,7 +35,7 @@ from grassland.core import budget
 from grassland.core.allocation import exact_allocation, greedy_allocation
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
-from grassland.core.result import History, Result
+from grassland.core.result import History, Result, SearchStats, Stats
 from grassland.core.tours import nearest_neighbour_tour
 
 from .moves import Move, apply_move, draw_move
@@ -326,14 +326,11 @@ def solve(inst: Instance, *, seed: int, time_limit: float | None = None, **param
         for r, e, sigma in plans:
             if r > best_r or (r == best_r and e < best_e):
                 best_tour, best_sigma, best_r, best_e = tour, sigma, r, e
-    stats: dict[str, Any] = {
-        "evaluations": round(counter.evaluations, 3),
-        "rounds": rounds,
-        "restarts_run": restart,
-        "polished": len(score.top),
-        "greedy_best": int(np.floor(best_key)) if best_key >= 0 else None,
-        "search_out_of_memory": score.out_of_memory,
-    }
+    stats = Stats(evaluations=round(counter.evaluations, 3), search=SearchStats(
+        rounds=rounds, restarts_run=restart, polished=len(score.top),
+        greedy_best=int(np.floor(best_key)) if best_key >= 0 else None,
+        search_out_of_memory=bool(score.out_of_memory),
+    ))  # fmt: skip
     if best_tour is None or best_sigma is None:
         return Result(None, None, time.perf_counter() - start_time, history, stats)
     if not evaluate(inst, best_tour, best_sigma).feasible:  # never expected: exact DP is exact

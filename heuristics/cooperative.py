@@ -19,6 +19,7 @@ model is fresh per tour or carried through the run (``pbil_model``). The best pl
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,7 @@ from grassland.core.allocation import greedy_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
-from grassland.core.result import History, Result
+from grassland.core.result import History, Result, SearchStats, Stats
 from grassland.core.tours import nearest_neighbour_tour
 
 from .coop_dp import neighbourhood_perms
@@ -155,16 +156,13 @@ def _result(
     generations: int,
     allocation: str,
 ) -> Result:
-    stats: dict[str, Any] = {
-        "evaluations": round(counter.evaluations, 3),
-        "generations_run": generations,
-        "allocation": allocation,
-    }
+    search = SearchStats(generations_run=generations, allocation=allocation)
+    stats = Stats(evaluations=round(counter.evaluations, 3), search=search)
     if restored < 0:
         return Result(None, None, time.perf_counter() - start_time, history, stats)
     if not evaluate(inst, tour, sigma).feasible:  # never expected: the kernels use the same model
         fallback = greedy_allocation(inst, tour)
-        stats["rescored_fallback"] = True
+        stats = replace(stats, search=replace(search, rescored_fallback=True))
         if not fallback.feasible:
             return Result(None, None, time.perf_counter() - start_time, history, stats)
         sigma = fallback.sigma  # type: ignore[assignment]

@@ -21,7 +21,7 @@ from grassland.core.allocation import greedy_allocation
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
-from grassland.core.result import Result
+from grassland.core.result import Result, Stats
 
 
 def nearest_neighbour(inst: Instance) -> np.ndarray:
@@ -51,7 +51,7 @@ def greedy(
 
     Deterministic: ``seed`` is accepted for a uniform interface and unused. ``time_limit`` (or
     the run's deadline, :mod:`grassland.core.budget`) stops the growth with the plan it has;
-    ``stats["stopped"]`` then says so.
+    ``stats.stopped`` then says so and ``stop`` is ``time_limit``.
     """
     if params:
         raise InputError(f"algorithm 'greedy' takes no parameters, got {', '.join(params)}")
@@ -67,24 +67,23 @@ def greedy(
         grow_s = time.perf_counter() - grow_start
         assert alloc.sigma is not None  # sigma = 1 is feasible, so the growth is too
         budget.publish(tour, alloc.sigma)
-        stats: dict[str, object] = {}
         if not alloc.proven:
-            stats["stopped"] = "time limit: the greedy growth stopped with the plan it had"
-            stats["evaluations_unknown"] = "the growth was stopped at the time limit"
+            stats = Stats(stopped="time limit: the greedy growth stopped with the plan it had",
+                          evaluations_unknown="the growth was stopped at the time limit")
         else:
-            _count(inst, tour, grow_s, stats)
+            stats = _count(inst, tour, grow_s)
     return Result(tour=tour, sigma=alloc.sigma, runtime_s=time.perf_counter() - start, stats=stats,
                   stop="done" if alloc.proven else "time_limit")  # fmt: skip
 
 
-def _count(inst: Instance, tour: np.ndarray, grow_s: float, stats: dict[str, object]) -> None:
+def _count(inst: Instance, tour: np.ndarray, grow_s: float) -> Stats:
     """Its count in the heuristics' budget unit: sigma = 1 scored, then MRELS's marginal steps,
     by the counting kernel, which repeats the growth (about as long as it took): skipped when the
     time left would not cover twice that."""
     left = budget.time_left()
     if left is not None and left < 2.0 * grow_s + 0.05:
-        stats["evaluations_unknown"] = "not counted: the time limit left too little to count"
-        return
+        return Stats(evaluations_unknown="not counted: the time limit left too little to count")
+    # heavy: the seeding stage loads numba's kernels, needed only when the count is taken
     from .params import HeuristicParams
     from .seeding import allocate_batch, counter_for
 
@@ -92,8 +91,8 @@ def _count(inst: Instance, tour: np.ndarray, grow_s: float, stats: dict[str, obj
     try:
         allocate_batch(inst, tour[None, :], "greedy", HeuristicParams(),
                        np.random.default_rng(0), counter)  # fmt: skip
-        stats["evaluations"] = round(counter.evaluations, 3)
     except MemoryError:
         # the counting kernel's work arrays outgrow a memory limit the plan itself fit in
         # (N = 1000, c = 10^6 under 4 GB): the plan stands, its count is unknown
-        stats["evaluations_unknown"] = "the counting kernel hit the memory limit"
+        return Stats(evaluations_unknown="the counting kernel hit the memory limit")
+    return Stats(evaluations=round(counter.evaluations, 3))
