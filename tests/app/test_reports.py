@@ -254,3 +254,81 @@ def test_the_chails_exception_has_one_value():
     from grassland.app.report import claims
 
     assert claims.CHAILS_EXCEPT == paper_numbers.CHAILS_EXCEPT == (500, 900)
+
+
+def _dp_runs(inst, tie_energy=None):
+    """A campaign's OR-Tools runs on ``inst``: ``ortools-pbilm`` with the solver's tour (sigma 1)
+    and ``ortools-dp`` with the better direction's exact plan and both directions' totals, as
+    baselines/noncooperative.py stores them."""
+    from grassland.core.allocation import exact_allocation
+    from grassland.core.evaluator import evaluate
+
+    tour = nearest_neighbour_tour(inst)
+    fwd, rev = exact_allocation(inst, tour), exact_allocation(inst, tour[::-1].copy())
+    keep_rev = rev.restored > fwd.restored or (rev.restored == fwd.restored
+                                               and rev.energy < fwd.energy)  # fmt: skip
+    kept, plan = (("reverse", tour[::-1].copy()), rev) if keep_rev else (("solver", tour), fwd)
+    ev = evaluate(inst, kept[1], plan.sigma)
+    ones = evaluate(inst, tour, np.ones(inst.n, dtype=np.int64))
+    base = {"instance": inst.name, "seed": 1, "status": "ok", "runtime_s": 0.1, "params_key": "k",
+            "params": {"time_limit": None}}  # fmt: skip
+    return [
+        {**base, "algorithm": "ortools-pbilm", "restored": ones.restored, "feasible": True,
+         "energy": ones.total, "tour": inst.tour_to_ids(tour), "sigma": [1] * inst.n,
+         "stats": {"allocation": "pbilm"}},
+        {**base, "algorithm": "ortools-dp", "restored": ev.restored, "feasible": True,
+         "energy": ev.total, "tour": inst.tour_to_ids(kept[1]), "sigma": plan.sigma.tolist(),
+         "stats": {"allocation": "dp", "direction": kept[0],
+                   "restored_solver_direction": fwd.restored,
+                   "restored_reverse_direction": rev.restored}},
+    ], (fwd, rev, keep_rev)  # fmt: skip
+
+
+def test_the_shortest_plan_is_read_from_the_stored_exact_run(monkeypatch):
+    """The paths table's shortest plan is the plan ortools-dp stored (no exact allocation is
+    solved in the report) and equals the one the report solves without it."""
+    from grassland.app.report import plans
+
+    empty = pd.DataFrame(columns=["status", "tour", "sigma"])
+    for seed in range(1, 9):
+        inst = generate(500, 7, seed, "t")
+        rows, (fwd, rev, keep_rev) = _dp_runs(inst)
+        if keep_rev and rev.restored == fwd.restored:
+            continue  # the tie: the next test
+        c = Campaign("t", pd.DataFrame(rows), [inst], empty, ["ortools-pbilm", "ortools-dp"])
+        alone = Campaign("t", pd.DataFrame(rows[:1]), [inst], empty, ["ortools-pbilm"])
+        solved = alone.plans["500x500"].shortest
+        with monkeypatch.context() as m:
+            m.setattr(plans, "exact_allocation", lambda *a: pytest.fail("solved in the report"))
+            read = c.plans["500x500"].shortest
+        assert read == solved
+        assert read.source == "OR-Tools-PBILM tour, exact allocation, better direction"
+        assert read.restored == max(fwd.restored, rev.restored)
+
+
+def test_a_tie_the_run_broke_the_other_way_is_solved_in_the_report(monkeypatch):
+    """ortools-dp keeps the reverse on equal totals when its energy is lower; the report keeps
+    the tour as found, whose sigma no run stored: solved (both directions) in the report."""
+    from grassland.app.report import plans
+    from grassland.core.evaluator import evaluate
+
+    inst = generate(500, 7, 1, "t")
+    rows, (_, rev, _) = _dp_runs(inst)
+    back = rows[0]["tour"][::-1]
+    ev = evaluate(inst, inst.tour_from_ids(back), rev.sigma)
+    # the reverse of the pbilm tour kept, its total claimed equal to the solver direction's
+    rows[1].update(tour=back, sigma=rev.sigma.tolist(), restored=ev.restored, energy=ev.total,
+                   stats={"allocation": "dp", "direction": "reverse",
+                          "restored_solver_direction": ev.restored,
+                          "restored_reverse_direction": ev.restored})  # fmt: skip
+    empty = pd.DataFrame(columns=["status", "tour", "sigma"])
+    calls = []
+    real = plans.exact_allocation
+    monkeypatch.setattr(plans, "exact_allocation", lambda *a: calls.append(1) or real(*a))
+    c = Campaign("t", pd.DataFrame(rows), [inst], empty, ["ortools-pbilm", "ortools-dp"])
+    assert c.plans["500x500"].shortest is not None
+    assert len(calls) == 2
+    rows[1]["stats"]["restored_solver_direction"] = ev.restored - 1  # the reverse is better
+    calls.clear()
+    c = Campaign("t", pd.DataFrame(rows), [inst], empty, ["ortools-pbilm", "ortools-dp"])
+    assert c.plans["500x500"].shortest.ids == back and calls == []
