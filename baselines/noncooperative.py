@@ -35,6 +35,7 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
+from grassland.heuristics.greedy import nearest_neighbour
 from grassland.heuristics.ha import distance_ha
 from grassland.heuristics.params import HeuristicParams
 from grassland.heuristics.seeding import allocate, counter_for, initial_model
@@ -217,8 +218,6 @@ def _first_plan(inst: Instance) -> None:
     N = 1000) returns this plan instead of none. Only for a guarded run (someone listens)."""
     if not budget.publishing_active():
         return
-    from grassland.heuristics.greedy import nearest_neighbour
-
     tour = nearest_neighbour(inst)
     budget.publish_sigma_one(inst, tour)
     left = budget.time_left()

@@ -23,6 +23,8 @@ from grassland.core.evaluator import evaluate
 from grassland.core.instance import Instance
 from grassland.core.result import Result, Stats
 
+from .params import HeuristicParams
+
 
 def nearest_neighbour(inst: Instance) -> np.ndarray:
     """The tour of :func:`grassland.core.tours.nearest_neighbour_tour` (the closest unvisited area
@@ -83,9 +85,7 @@ def _count(inst: Instance, tour: np.ndarray, grow_s: float) -> Stats:
     left = budget.time_left()
     if left is not None and left < 2.0 * grow_s + 0.05:
         return Stats(evaluations_unknown="not counted: the time limit left too little to count")
-    # heavy: the seeding stage loads numba's kernels, needed only when the count is taken
-    from .params import HeuristicParams
-    from .seeding import allocate_batch, counter_for
+    from .seeding import allocate_batch, counter_for  # heavy: numba's kernels, for the count
 
     counter = counter_for(inst)
     try:

@@ -99,7 +99,7 @@ def distance_ha(inst: Instance, params: HeuristicParams, rng: np.random.Generato
     """
     start = nearest_neighbour_tour(inst)
     if params.ha_loop == "full":
-        from .coop_dp import neighbourhood_perms
+        from .coop_dp import neighbourhood_perms  # heavy: the seeding stage's numba kernels
 
         tour, _ = full_descent(
             start, lambda tours: -tour_lengths(inst, tours), neighbourhood_perms(inst.n)

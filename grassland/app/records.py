@@ -50,7 +50,9 @@ class RunRecord:
     ``status`` says whether the run returned (``ok``) or raised (``error``, with ``error`` the
     traceback). ``restored``, ``energy`` and ``feasible`` are the core evaluator's verdict on the
     plan; ``restored`` is 0 when no feasible plan was found. ``exact_status``, ``upper_bound``
-    and ``gap`` are what an exact solver proved (``None`` for a heuristic).
+    and ``gap`` are what an exact solver proved (``None`` for every other algorithm). How the run
+    ended (:data:`grassland.core.result.STOPS`) is ``stats["stop"]`` (:attr:`stop`): a column of
+    its own would change the header of the reference files ``results/exact/*.csv``.
     """
 
     instance: str = _col("text", required=True)
@@ -117,6 +119,13 @@ class RunRecord:
     @property
     def key(self) -> tuple[str, str, int, str]:
         return (self.instance, self.algorithm, self.seed, self.params_key)
+
+    @property
+    def stop(self) -> str | None:
+        """How the run ended (``done``, ``time_limit``, ...; ``None`` for a failed run, a
+        reference or a row stored before runs said it)."""
+        value = (self.stats or {}).get("stop")
+        return None if value is None else str(value)
 
     @property
     def score(self) -> int:

@@ -77,7 +77,8 @@ def test_the_record_keeps_stop_in_its_stats_and_no_exact_status(spin, inst):
     row = campaign.execute(task)
     runner.shutdown()
     assert row.status == "ok" and row.exact_status is None and row.feasible
-    assert row.stats["stop"] == "time_limit" and "killed" in row.stats["stopped"]
+    assert row.stats["stop"] == row.stop == "time_limit" and "killed" in row.stats["stopped"]
+    assert row.replace(stats=None).stop is None  # a row stored before runs said how they ended
 
 
 def test_an_instance_travels_as_it_is(inst):
