@@ -25,9 +25,10 @@ tables cover the instances that some file matched, not every instance given.
 
 ``score`` scores plans, it does not re-optimise them: the paths table's shortest plan is the
 shortest tour among the files with its own re-scored allocation (a campaign report gives that
-tour its exact allocation, a dynamic programme of minutes at N = 200), so the cost is reading,
-re-scoring and drawing. When every file is refused, no table is written: the runs are stored as
-failed and counted (exit 1).
+tour its exact allocation: the one its ``ortools-dp`` run stored, else solved, a dynamic
+programme of minutes at N = 200; :func:`grassland.app.report.plans.scenario_plans`), so the
+cost is reading, re-scoring and drawing. When every file is refused, no table is written: the
+runs are stored as failed and counted (exit 1).
 """
 
 from __future__ import annotations
