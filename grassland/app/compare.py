@@ -31,7 +31,7 @@ from grassland.app.campaign import (
 )
 from grassland.app.flags import add_run_limits, param_value
 from grassland.app.plugins import inspect_outside
-from grassland.app.store import Store, frame_of
+from grassland.app.store import Store, frame_of, joined
 from grassland.core.errors import InputError
 from grassland.core.instance import Instance, dumps_instance, read_instance
 from grassland.core.io import same_file
@@ -302,9 +302,7 @@ def command(args: argparse.Namespace) -> int:
     rows = frame[[k in wanted for k in keys]]
     report_names = list(names)
     if base is not None:  # the baseline's runs beside this campaign's
-        import pandas as pd  # heavy: compare --help starts without pandas
-
-        rows = pd.concat([base[0], rows], ignore_index=True)
+        rows = joined([base[0], rows])
         report_names = [*base[1], *names]
     if not args.no_report:
         _report(args, rows, instances, files, report_names, label, quiet, ident)

@@ -30,9 +30,10 @@ import json
 import os
 import sqlite3
 import sys
-from collections.abc import Callable, Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -284,17 +285,29 @@ class Store:
         return frame_of(self.records())
 
 
+def _pandas() -> ModuleType:
+    """pandas, imported on first use: the ``--help`` of compare and export loads this module,
+    and the CLI's start-up paths load no pandas."""
+    import pandas  # heavy: the CLI's --help starts without it (tests/app/test_cli_startup.py)
+
+    return pandas
+
+
 def frame_of(runs: Iterable[RunRecord]) -> pd.DataFrame:
     """Run records as a DataFrame: one column per record field (JSON columns decoded),
     ``feasible`` a nullable boolean. :meth:`Store.frame` and the compact runs of
     ``compare --baseline`` both read runs through it."""
-    import pandas as pd  # heavy: compare/export --help load this module and start without it
-
     recs = list(runs)
     data = {name: [getattr(r, name) for r in recs] for name in HEADER}
-    df = pd.DataFrame(data, columns=list(HEADER))
+    df = _pandas().DataFrame(data, columns=list(HEADER))
     df["feasible"] = df["feasible"].astype("boolean")
     return df
+
+
+def joined(frames: Sequence[pd.DataFrame]) -> pd.DataFrame:
+    """Frames of runs (:func:`frame_of`) one after the other, numbered afresh: a baseline's
+    shipped runs and a campaign's, for one report (``compare --baseline``)."""
+    return _pandas().concat(list(frames), ignore_index=True)
 
 
 def _verified_rows(
