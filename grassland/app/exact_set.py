@@ -338,6 +338,7 @@ def command(args: argparse.Namespace) -> int:
     instances = [inst for _, inst in pairs]
     tasks = proof_tasks(instances, time_limit, threads, method, memory,
                         isolate=scheduler is None)  # Dask workers are threaded: no forking
+    jobs = max(1, min(jobs, len(tasks)))  # no more local workers than proofs
     quiet = bool(getattr(args, "quiet", False))
     if capped is not None and not quiet:
         print(f"grassland: {capped}", file=sys.stderr)
