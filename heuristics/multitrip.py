@@ -29,7 +29,6 @@ from typing import Protocol
 
 import numba
 import numpy as np
-from scipy.sparse import csc_array, hstack
 
 from grassland.core import budget
 from grassland.core.allocation import InstanceArrays, greedy_allocation
@@ -414,7 +413,6 @@ def cover_lower_bound(
     indices, e.g. the packing's) and over the relaxation's own best columns, added round after
     round (column generation) until none improves it, or ``seconds`` / :data:`COVER_ROUNDS`
     run out: every round's ``(pi . cap) / U`` is valid, the best is kept."""
-    from scipy.optimize import linprog  # deferred: 0.55 s, and only if a bound is left to find
 
     n = inst.n
     cap = np.asarray(inst.cap, dtype=float)
@@ -425,18 +423,33 @@ def cover_lower_bound(
     per_metre = float(inst.k * inst.mass**1.5)
     battery = float(inst.battery_capacity)
     hopper = math.inf if inst.seed_capacity is None else float(inst.seed_capacity)
-    mats = []
-    if len(trips):
-        rows = np.concatenate([o for o, _ in trips]).astype(np.int64)
-        cols = np.concatenate([np.full(o.size, j) for j, (o, _) in enumerate(trips)])
-        vals = np.concatenate([s for _, s in trips]).astype(float)
-        mats.append(csc_array((vals, (rows, cols)), shape=(n, len(trips))))
+    import highspy  # deferred: 0.24 s, and only when the packing stays above the other bounds
+
+    lp = highspy.Highs()
+    lp.setOptionValue("output_flag", False)
+    lp.setOptionValue("threads", 1)
+    inf = highspy.kHighsInf
+    none = np.zeros(0, dtype=np.int32)
+    lp.addRows(n, cap, np.full(n, inf), 0, none, none, np.zeros(0))
+
+    def add(columns: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
+        """Columns (rows, values) of the covering LP, each of cost 1 (a trip); the simplex
+        starts again from the last basis (HiGHS keeps it across added columns)."""
+        if not columns:
+            return
+        starts = np.cumsum([0] + [r.size for r, _ in columns[:-1]]).astype(np.int32)
+        rows = np.concatenate([r for r, _ in columns]).astype(np.int32)
+        vals = np.concatenate([v for _, v in columns]).astype(float)
+        k = len(columns)
+        lp.addCols(k, np.ones(k), np.zeros(k), np.full(k, inf), rows.size, starts, rows, vals)
+
     # one column per area, so the LP is always feasible: the most of its circles a trip to it
-    # alone could sow in the relaxation
+    # alone could sow in the relaxation; then the feasible trips given
     alone = np.minimum(cap, np.maximum(0.0, battery - 2.0 * per_metre * d0) / u)
     if hopper < math.inf:
         alone = np.minimum(alone, hopper / q)
-    mats.append(csc_array(np.diag(alone)))
+    add([(np.array([v]), np.array([alone[v]])) for v in range(n) if alone[v] > 0.0])
+    add([(np.asarray(o), np.asarray(s, dtype=float)) for o, s in trips])
     out_sig = np.zeros((n, n))
     out_val = np.zeros(n)
     pi = 1.0 / np.maximum(cap, 1.0)
@@ -454,13 +467,11 @@ def cover_lower_bound(
         new = out_sig[out_val > (1.0 + 1e-7 if rnd > 0 else -1.0)]
         if rnd > 0 and (new.shape[0] == 0 or time.perf_counter() - start > seconds):
             break
-        mats.append(csc_array(new.T.copy()))
-        a = hstack(mats).tocsc()
-        res = linprog(np.ones(a.shape[1]), A_ub=-a, b_ub=-cap, bounds=(0, None),
-                      method="highs")  # fmt: skip
-        if res.status != 0:  # pragma: no cover - the singleton columns keep it feasible
-            break
-        pi = np.maximum(0.0, -np.asarray(res.ineqlin.marginals, dtype=float))
+        add([(np.flatnonzero(c > 0.0), c[c > 0.0]) for c in new if (c > 0.0).any()])
+        lp.run()
+        if lp.getModelStatus() != highspy.HighsModelStatus.kOptimal:  # pragma: no cover
+            break  # the singleton columns keep it feasible and the costs keep it bounded
+        pi = np.maximum(0.0, np.asarray(lp.getSolution().row_dual, dtype=float))
     # the duals are a floating-point LP's: the bound is rounded up only past 1e-6
     return math.ceil(best - 1e-6)
 
@@ -1203,8 +1214,8 @@ class _Engine:
         self.radius = np.ascontiguousarray(inst.dist[0, 1:])
         self.cap = np.array(caps, dtype=np.int64)
         self.builds = 0  # kernel calls, for the statistics
-        # every distinct feasible trip seen (key: its areas and circles), for the
-        # set-covering step (:func:`_cover`)
+        # every distinct feasible trip seen (key: its areas and circles): the first columns
+        # of the covering bound (:func:`cover_lower_bound`)
         self.pool: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def remember(self, plan: Packed) -> None:
@@ -1433,79 +1444,11 @@ def _pack(
         stall = 0 if len(new) < len(best) else stall + 1
         best = new
     eng.remember(best)
-    if len(best) > bound and not _late(PILOT_SHARE):
-        covered = _cover(eng, best, bound)
-        if covered is not None:
-            if progress is not None:
-                progress(f"packing: {len(covered)} trips by set covering over {len(eng.pool)} "
-                         f"trips seen (was {len(best)})")  # fmt: skip
-            best = covered
     return best, eng, first
 
 
-#: The most trips kept for the set-covering step, and its time (seconds; within the packing's
-#: share of a time limit).
+#: The most trips kept for the covering bound's first columns (:func:`cover_lower_bound`).
 POOL_MAX = 20_000
-COVER_SECONDS = 10.0
-
-
-def _cover(eng: _Engine, plan: Packed, bound: int) -> Packed | None:
-    """Fewer trips chosen from every trip the search has seen (``eng.pool``, which holds those
-    of ``plan``): the set-covering integer program ``min sum x_j`` over trips ``j`` subject to
-    ``sum_j sigma_ij x_j >= cap_i`` for every area ``i`` (HiGHS through ``scipy.optimize.milp``,
-    at most :data:`COVER_SECONDS`). Where the chosen trips sow an area more than its capacity,
-    the excess circles are taken off (the later trips first; a trip left with no circle there
-    skips the stop), which only lowers energy and seed, so every trip still fits. Returns the
-    plan if it has fewer trips than ``plan``, else None. It can only help: ``plan`` itself is
-    a solution of the program."""
-    # deferred: 0.55 s, and only when the packing stays above the bound
-    from scipy.optimize import Bounds, LinearConstraint, milp
-
-    cols = list(eng.pool.values())
-    if len(cols) <= len(plan):
-        return None
-    rows: list[int] = []
-    colidx: list[int] = []
-    vals: list[float] = []
-    for j, (o, s) in enumerate(cols):
-        rows.extend(int(a) for a in o)
-        colidx.extend([j] * o.size)
-        vals.extend(float(x) for x in s)
-    a = csc_array((vals, (rows, colidx)), shape=(eng.cap.size, len(cols)))
-    left = budget.time_left()
-    seconds = COVER_SECONDS if left is None else min(COVER_SECONDS, max(0.0, 0.5 * left))
-    if seconds < 0.05:
-        return None
-    res = milp(
-        np.ones(len(cols)),
-        constraints=LinearConstraint(a, lb=eng.cap.astype(float), ub=np.inf),
-        integrality=np.ones(len(cols)),
-        bounds=Bounds(0, 1),
-        options={"time_limit": seconds, "disp": False, "mip_rel_gap": 0.0},
-    )
-    if res.x is None:
-        return None
-    chosen = [cols[j] for j in np.flatnonzero(res.x > 0.5)]
-    if len(chosen) >= len(plan):
-        return None
-    excess = -eng.cap.copy()
-    for o, s in chosen:
-        np.add.at(excess, o, s)
-    out: Packed = []
-    for o, s in reversed(chosen):  # the later trips give up their extra circles first
-        s = s.copy()
-        for k, area in enumerate(o):
-            take = min(int(s[k]), int(excess[area]))
-            if take > 0:
-                s[k] -= take
-                excess[area] -= take
-        keep = s > 0
-        if keep.any():
-            out.append((o[keep].copy(), s[keep].copy()))
-    out.reverse()
-    if excess.any() or not all(eng.fits(o, s) for o, s in out):  # pragma: no cover - by design
-        return None
-    return out
 
 
 # --- several UAVs -----------------------------------------------------------------------------
