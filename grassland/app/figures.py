@@ -13,7 +13,7 @@
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -93,13 +93,13 @@ def histories(column: Any) -> list[History | None]:
             out.append(value)
             continue
         try:
-            out.append(History.from_dict(value) if isinstance(value, dict) else None)
+            out.append(History.from_dict(value) if isinstance(value, Mapping) else None)
         except ValueError:
             out.append(None)
     return out
 
 
-def mean_curve_generations(runs: Sequence[History | dict[str, Any] | None]) -> np.ndarray:
+def mean_curve_generations(runs: Sequence[History | Mapping[str, object] | None]) -> np.ndarray:
     """Mean best-so-far per generation; shorter runs are padded with their last best."""
     curves = [np.maximum.accumulate(np.asarray(h.generations, float))
               for h in histories(runs) if h is not None and h.generations]  # fmt: skip
@@ -111,7 +111,7 @@ def mean_curve_generations(runs: Sequence[History | dict[str, Any] | None]) -> n
 
 
 def mean_curve_evaluations(
-    runs: Sequence[History | dict[str, Any] | None], points: int = 200
+    runs: Sequence[History | Mapping[str, object] | None], points: int = 200
 ) -> tuple[np.ndarray, np.ndarray]:
     """Common evaluation grid and the mean best-so-far on it (step functions; 0 before the
     first recorded point)."""

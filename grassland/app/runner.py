@@ -56,15 +56,16 @@ from grassland.core.instance import Area, Instance
 from grassland.core.result import ExactStats, Result, Stats
 
 
-def _restore_instance(state: dict[str, Any]) -> Instance:
+def _restore_instance(state: dict[str, object]) -> Instance:
     """The :class:`Instance` of :func:`_reduce_instance`'s state, as it was (already validated
     where it was built: nothing is parsed or computed again), its arrays read-only again."""
     inst = object.__new__(Instance)
     for key, value in state.items():
         if isinstance(value, np.ndarray):
             value.setflags(write=False)
+        elif key == "meta" and isinstance(value, dict):
+            value = MappingProxyType(value)
         object.__setattr__(inst, key, value)
-    object.__setattr__(inst, "meta", MappingProxyType(dict(state["meta"])))
     return inst
 
 

@@ -519,9 +519,9 @@ class Result:
         return (f"Result({plan}, runtime_s={self.runtime_s:.3f}, stop={self.stop!r}, "
                 f"exact={self.exact!r}, stats={self.stats!r})")
 
-    def __getstate__(self) -> dict[str, Any]:
+    def __getstate__(self) -> dict[str, object]:
         return {k: getattr(self, k) for k in self.__slots__}
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
+    def __setstate__(self, state: dict[str, object]) -> None:
         for k, v in state.items():
             object.__setattr__(self, k, v)
