@@ -220,15 +220,16 @@ def _fewest_trips(inst) -> int:  # type: ignore[no-untyped-def]
     return round(res.fun)
 
 
+@pytest.mark.slow  # 4-12 s: numba compiles the brute force, 24 exact programs
 def test_the_cover_bound_never_exceeds_the_optimum_on_tiny_sites() -> None:
     """5-8 patches, 1-3 circles each, batteries from roomy to tight: the fewest trips found by
     brute force is never below the set-covering bound, nor below the energy and seed bounds;
-    and it equals the optimum on most of them."""
-    tight = cases = 0
+    it equals the optimum on most of them and is above the energy bound on some."""
+    tight = above = cases = 0
     for seed in range(8):
         n = 5 + seed % 4
-        fc, base = random_site(9100 + seed, n=n, spread_m=(100.0, 800.0), radius_m=(8.0, 14.0))
-        for scale in (0.4, 0.6, 1.0):
+        fc, base = random_site(9100 + seed, n=n, spread_m=(100.0, 500.0), radius_m=(8.0, 14.0))
+        for scale in (0.22, 0.3, 0.45):
             prof = dataclasses.replace(T40, battery_j=T40.battery_j * scale)
             m = FieldModel(project_site(parse_areas(fc), base, prof.circle_radius_m), prof)
             idx = list(m.restorable)
@@ -249,8 +250,10 @@ def test_the_cover_bound_never_exceeds_the_optimum_on_tiny_sites() -> None:
             assert radial <= opt, (seed, scale, radial, opt)
             cases += 1
             tight += cover == opt
-    assert cases >= 12
-    assert tight >= cases // 2, (tight, cases)
+            above += cover > radial
+    # measured: 24 cases, optima 1-4, the cover bound = optimum on 20, above the other on 3
+    assert cases >= 20
+    assert tight >= cases // 2 and above >= 1, (tight, above, cases)
 
 
 def test_the_cover_bound_sees_the_flight_between_directions() -> None:
