@@ -332,3 +332,22 @@ def test_a_tie_the_run_broke_the_other_way_is_solved_in_the_report(monkeypatch):
     calls.clear()
     c = Campaign("t", pd.DataFrame(rows), [inst], empty, ["ortools-pbilm", "ortools-dp"])
     assert c.plans["500x500"].shortest.ids == back and calls == []
+
+
+def test_the_report_modules_load_in_any_order():
+    """The figures import report/load.py, which runs report/__init__.py: the package imports
+    only report/load.py (no figure, no writer), so a figure module imported first loads, and
+    the writers after it (before the writers moved out of it, this order failed)."""
+    import subprocess
+    import sys
+
+    from grassland.app import report
+
+    source = Path(report.__file__).read_text()
+    imported = {line.split()[1] for line in source.splitlines()
+                if line.startswith(("from grassland", "import grassland"))}  # fmt: skip
+    assert imported == {"grassland.app.report.load"}
+    code = "import grassland.app.figures, grassland.app.report.write; print('ok')"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
