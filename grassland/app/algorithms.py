@@ -157,16 +157,23 @@ def run(
     if not result.runtime_s:
         result.runtime_s = elapsed
     if result.stop is None:
-        result.stop = stop_of(result, time_limit, elapsed)
+        result.stop = stop_of(result, time_limit, elapsed, kwargs.get("max_evaluations"))
     return result
 
 
-def stop_of(result: Result, time_limit: float | None, elapsed: float) -> str:
+def stop_of(
+    result: Result, time_limit: float | None, elapsed: float, max_evaluations: Any = None
+) -> str:
     """How a run that returned ended, when its solver did not say (:data:`STOPS`): the exact
-    solver's ``time_limit`` or ``memory_limit`` status; ``time_limit`` for a run that returned at
-    or past its time limit (it stopped at its deadline); else ``done``."""
+    solver's ``time_limit`` or ``memory_limit`` status; ``budget`` for a run whose counted
+    evaluations reached its ``max_evaluations``; ``time_limit`` for a run that returned at or past
+    its time limit (it stopped at its deadline); else ``done``."""
     if result.exact is not None and result.exact.status in ("time_limit", "memory_limit"):
         return result.exact.status
+    spent = result.stats.evaluations
+    if (isinstance(max_evaluations, int | float) and not isinstance(max_evaluations, bool)
+            and spent is not None and spent >= max_evaluations):  # fmt: skip
+        return "budget"
     if time_limit is not None and elapsed >= time_limit:
         return "time_limit"
     return "done"

@@ -72,6 +72,13 @@ def test_a_cooperative_run_says_budget_or_time_limit(inst):
     assert timed.stop == "time_limit" and timed.runtime_s >= 0.05
 
 
+def test_a_baseline_that_spent_its_budget_says_budget(inst):
+    """The registry's rule for solvers that do not say: counted evaluations reached the budget."""
+    res = algorithms.run("ha-pbil", inst, seed=1, params={"max_evaluations": 300})
+    assert res.stats.evaluations >= 300 and res.stop == "budget"
+    assert algorithms.run("ha-pbil", inst, seed=1).stop == "done"
+
+
 def test_the_record_keeps_stop_in_its_stats_and_no_exact_status(spin, inst):
     (task,) = campaign.plan_tasks([inst], [algorithms.get(spin)], 1, 1, time_limit=0.2)
     row = campaign.execute(task)
