@@ -19,7 +19,16 @@ import time
 from typing import Any
 
 import numpy as np
-from grassland.formulations.labelling import MAX_AREAS, SCHEDULES
+from grassland.formulations.labelling import (
+    MAX_AREAS,
+    SCHEDULES,
+    _internal_incumbent,
+    best_candidate,
+    solve_labelling,
+)
+from grassland.formulations.ngexact import prove
+from grassland.formulations.ngroute import ng_units_bound, ng_upper_bound
+from grassland.formulations.relaxation import global_upper_bound
 
 from grassland.core import budget
 from grassland.core.errors import InputError
@@ -35,6 +44,10 @@ NG_PRICE_ROUNDS = 12
 #: exact units sown, no battery price; valid but weaker on the N = 30 ``uniform`` set, see
 #: docs/exact.md). Same tuple as ``grassland.formulations.ngroute.CELLS``.
 NG_CELLS = ("load", "units")
+#: The exact search of :mod:`grassland.formulations.ngexact` after the ng-route bound: load bins
+#: and ng memory width of its prefix tables (docs/exact.md, "Closing the gap").
+NG_PROVE_BINS = 200
+NG_PROVE_MEMORY = 8
 
 Plan = tuple[np.ndarray, np.ndarray]
 
@@ -43,7 +56,7 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
     """Validated options with their defaults; an unknown or bad one is an :class:`InputError`."""
     allowed = {
         "threads", "method", "tangents", "oa_scope", "max_passes", "memory_limit_gb", "schedule",
-        "ng_cells",
+        "ng_cells", "ng_prove",
     }
     unknown = sorted(set(params) - allowed)
     if unknown:
@@ -53,7 +66,8 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
         )
     out = {"threads": 1, "method": "auto", "tangents": 16,
            "oa_scope": "load", "max_passes": 1000, "memory_limit_gb": 6.0,
-           "schedule": "descend", "ng_cells": "load", **params}
+           "schedule": "descend", "ng_cells": "load", "ng_prove": True,
+           **params}
     mem = out["memory_limit_gb"]
     if isinstance(mem, bool) or not isinstance(mem, int | float) or not mem > 0:
         raise InputError(f"algorithm 'exact': memory_limit_gb must be a number > 0, got {mem!r}")
@@ -61,6 +75,9 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
         value = out[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise InputError(f"algorithm 'exact': {key} must be an integer >= 1, got {value!r}")
+    if not isinstance(out["ng_prove"], bool):
+        raise InputError(
+            f"algorithm 'exact': ng_prove must be true or false, got {out['ng_prove']!r}")
     choices = {"method": METHODS, "oa_scope": ("load", "tour"), "schedule": SCHEDULES,
                "ng_cells": NG_CELLS}
     for key, allowed_values in choices.items():
@@ -80,15 +97,14 @@ def _auto_method(inst: Instance) -> str:
 
 
 def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, threads: int,
-                   memory_limit_gb: float, cells: str = "load") -> Result:
+                   memory_limit_gb: float, cells: str = "load", ng_prove: bool = True) -> Result:
     """The incumbent (handed in, or the exact allocation of the nearest-neighbour tours) under
     the tighter of the ng-route Lagrangian bound (:mod:`grassland.formulations.ngroute`) and the
-    every-tour relaxation; ``optimal`` when the plan meets the bound, ``time_limit`` when the
-    bound was cut short, ``feasible`` otherwise (both bounds, no proof)."""
-    from grassland.formulations.labelling import _internal_incumbent, best_candidate
-    from grassland.formulations.ngroute import ng_units_bound, ng_upper_bound
-    from grassland.formulations.relaxation import global_upper_bound
-
+    every-tour relaxation; then, with ``ng_prove`` and a gap left, the exact search of
+    :mod:`grassland.formulations.ngexact` descends from that bound (each target proved
+    unreachable lowers it by one; a plan at a target is optimal). ``optimal`` when the plan
+    meets the bound, ``time_limit`` / ``memory_limit`` when a limit cut the work short (the
+    bound proved so far is kept), ``feasible`` otherwise (both bounds, no proof)."""
     start = time.perf_counter()
     deadline = math.inf if left is None else start + left
     # the exact allocations of the nearest-neighbour tours ignore no clock of their own: at
@@ -123,8 +139,30 @@ def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, t
                      ng_visit_rounds=sum(e["phase"] == "visits" for e in ng.evaluations))
         if ng.bound is not None and (upper is None or ng.bound < upper):
             upper, source = ng.bound, "ngroute"
+            budget.publish_bound(upper)
         if time.perf_counter() > deadline:
             status = "time_limit"
+        elif (ng_prove and best is not None and upper is not None and upper > best_units
+              and ng.lam > 0 and ng.memory is not None):
+            proof = prove(inst, start=upper, stop=best_units, prices=[(ng.lam, ng.prices)],
+                          bins=NG_PROVE_BINS, memory=ng.memory, width=NG_PROVE_MEMORY,
+                          threads=threads, deadline=deadline,
+                          max_bytes=int(memory_limit_gb * 2**30 * 0.8),
+                          on_bound=budget.publish_bound)
+            stats.update(
+                ng_prove_status=proof.status, ng_prove_s=round(proof.seconds, 3),
+                ng_prove_table_s=proof.table_s,
+                ng_prove_proved=[t["target"] for t in proof.targets
+                                 if t["result"] == "unreachable"],
+                ng_prove_labels=sum(t["labels"] for t in proof.targets),
+                ng_prove_labels_kept=sum(t["labels_kept"] for t in proof.targets),
+                ng_prove_targets=proof.targets)
+            if proof.upper_bound is not None and proof.upper_bound < upper:
+                upper, source = proof.upper_bound, "ngexact"
+            if proof.plan is not None and proof.units is not None and proof.units > best_units:
+                best, best_units = proof.plan, proof.units
+            if proof.status in ("time_limit", "memory_limit"):
+                status = proof.status
     if best is not None and upper is not None and upper < best_units:
         raise RuntimeError(f"ngroute: bound {upper} below a feasible plan on {inst.name}")
     if best is not None and upper == best_units:
@@ -162,7 +200,9 @@ def solve(
     stops with status ``memory_limit``, its best plan and the bound), ``schedule`` (labelling:
     ``descend`` default, the targets from the root bound down, so a stopped search keeps the
     bound it proved; ``ascend``, from the incumbent up), ``ng_cells`` (ng-route: ``load``
-    default, a load grid under a battery price; ``units``, cells by exact units).
+    default, a load grid under a battery price; ``units``, cells by exact units), ``ng_prove``
+    (ng-route: ``true`` default, the exact search of :mod:`grassland.formulations.ngexact` from
+    the ng bound down while time is left; ``false``, the bound alone).
 
     Returns
     -------
@@ -190,13 +230,12 @@ def solve(
     }
     if method == "ngroute":
         result = _solve_ngroute(inst, incumbent, left, opts["threads"],
-                                float(opts["memory_limit_gb"]), opts["ng_cells"])
+                                float(opts["memory_limit_gb"]), opts["ng_cells"],
+                                opts["ng_prove"])
         result.stats = {**base_stats, **result.stats}
         result.runtime_s = time.perf_counter() - start
         return result
     if method == "labelling":
-        from grassland.formulations.labelling import solve_labelling
-
         result = solve_labelling(
             inst,
             incumbent,
@@ -210,7 +249,7 @@ def solve(
         result.runtime_s = time.perf_counter() - start
         return result
 
-    from grassland.formulations.relaxation import global_upper_bound
+    # pyomo (3.7 s of import, measured with -X importtime) only when the MILP runs
     from grassland.formulations.solve import SolverError, solve_milp
 
     # The every-tour relaxation before the MILP (0.1-0.8 s up to N = 100, measured), inside the
