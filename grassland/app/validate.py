@@ -204,15 +204,15 @@ def _family_check(name: str, params: Mapping[str, Any], limit: float | None) -> 
         if kwargs:
             raise InputError(f"takes no parameters, got {', '.join(sorted(kwargs))}")
     elif target == "grassland.app.warm_start:solve_exact":
-        # heavy: numba kernels, HiGHS; the warm start's module loads the exact solver's
-        from grassland.app.warm_start import INCUMBENTS, exact
+        from grassland.app.warm_start import INCUMBENTS  # heavy: numba kernels
+        from grassland.formulations.exact import check_params  # heavy: numba kernels, HiGHS
 
         incumbent = kwargs.pop("incumbent", "auto")
         if incumbent not in INCUMBENTS:
             raise InputError(
                 f"incumbent must be one of {', '.join(INCUMBENTS)}, got {incumbent!r}"
             )
-        exact.check_params(kwargs)
+        check_params(kwargs)
     # any other target (a plugin) validates its own parameters when it runs
 
 
