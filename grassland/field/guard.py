@@ -86,15 +86,18 @@ def run(
         ``memory_limit``, ``time_limit`` (killed at the hard stop), ``error`` or ``crashed``.
     """
     passthrough = (InputError, *passthrough)
+    # the limit is the whole command's: the time since the process started (imports, reading
+    # the inputs, the kernels' warm-up below) is taken off what the planning gets
+    start = time.perf_counter() - process_age()
     if not runner.isolation_available():
-        kind, payload = _outcome(fn, time_limit, memory_limit, passthrough)
+        kind, payload = _outcome(fn, _left(time_limit, start), memory_limit, passthrough)
         return _answer(kind, payload)  # type: ignore[no-any-return]
     if warm is not None:
         runner.warm_up(warm)  # load its kernels here: every child inherits them
     sys.stdout.flush()
     sys.stderr.flush()
     read_fd, write_fd = os.pipe()
-    start = time.perf_counter()
+    child_limit = _left(time_limit, start)
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child never returns
         code = 0
@@ -103,7 +106,7 @@ def run(
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
             runner.die_with_parent()
             runner.limit_memory(memory_limit)
-            message = _outcome(fn, time_limit, memory_limit, passthrough)
+            message = _outcome(fn, child_limit, memory_limit, passthrough)
             try:
                 data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
             except (MemoryError, pickle.PicklingError, TypeError) as exc:
@@ -149,6 +152,26 @@ def run(
         raise runner.RunFailed("crashed", f"{what}: the planning exited with status {status}")
     kind, payload = pickle.loads(b"".join(chunks))
     return _answer(kind, payload)  # type: ignore[no-any-return]
+
+
+def process_age() -> float:
+    """Seconds since this process started (Linux ``/proc``; 0 where it cannot be read)."""
+    try:
+        with open("/proc/self/stat") as fh:
+            started = int(fh.read().rsplit(")", 1)[1].split()[19])  # field 22: start time
+        with open("/proc/uptime") as fh:
+            up = float(fh.read().split()[0])
+        return max(0.0, up - started / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return 0.0
+
+
+def _left(time_limit: float | None, start: float) -> float | None:
+    """What is left of ``time_limit`` counted from ``start`` (at least 0.1 s, so the planning
+    still returns its first plan when the start-up ate the limit)."""
+    if time_limit is None:
+        return None
+    return max(0.1, time_limit - (time.perf_counter() - start))
 
 
 def _answer(kind: str, payload: Any) -> Any:

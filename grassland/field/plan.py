@@ -186,7 +186,8 @@ def _compute(args: argparse.Namespace, inputs: _Inputs) -> tuple[dict[str, bytes
     """Everything but the writing: read, plan and render (in the guarded process)."""
     start = time.perf_counter()
     say = _progress(args)
-    limit = None if args.time_limit is None else PLAN_SHARE * args.time_limit
+    left = budget.time_left()  # what the guard left of --time-limit after the start-up
+    limit = None if left is None else PLAN_SHARE * left
     with budget.limits(time_limit=limit):
         plans, outcome = _plan(args, inputs, say, start)
     files, outcome = _render(outcome)
@@ -201,6 +202,9 @@ def _compute(args: argparse.Namespace, inputs: _Inputs) -> tuple[dict[str, bytes
 #: The share of ``--time-limit`` the packing and the trip search may use; the files (the trip
 #: maps above all) are drawn in the rest.
 PLAN_SHARE = 0.6
+#: The share of ``--time-limit`` kept for writing the files (each synced to disk: 600 files
+#: took 4 s on a loaded machine): the trip maps stop being drawn when only this much is left.
+WRITE_SHARE = 0.1
 
 
 #: The profile, the site as planned (no-fly zones cut out), the no-fly zones, the site as read
@@ -463,8 +467,10 @@ def _render(o: _Outcome) -> tuple[dict[str, bytes], _Outcome]:
         files[f"{stem}.solution.json"] = dumps_solution(data).encode()
     files["map.png"] = figure_png(plan_figure(model, plans))
     skipped: set[int] = set()
+    reserve = 0.0 if args.time_limit is None else WRITE_SHARE * args.time_limit
     for pl in plans:
-        if budget.expired():
+        left = budget.time_left()
+        if left is not None and left < reserve:  # the rest is for writing the files
             skipped.add(pl.number)
             continue
         files[f"trip-{pl.number:02d}.png"] = figure_png(plan_figure(model, plans, focus=pl.number))

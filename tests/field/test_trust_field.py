@@ -409,7 +409,9 @@ def test_until_done_honours_the_time_limit_with_progress(tmp_path: Path) -> None
         assert done.stderr.strip().splitlines()[-1].startswith("grassland: run failed:")
     quiet = subprocess.run([*cmd, "-q", "--out-dir", str(tmp_path / "q")], capture_output=True,
                            text=True, timeout=120)  # fmt: skip
-    assert "plan:" not in quiet.stderr and "site packed" not in quiet.stderr
+    # no progress line (a "run failed: field plan: ..." line may end a run the limit stopped:
+    # the limit counts the whole command, start-up included)
+    assert "grassland field:" not in quiet.stderr, quiet.stderr
 
 
 def test_outputs_have_the_umask_modes_and_no_staging_left(
