@@ -8,7 +8,8 @@ labelling search of :mod:`grassland.formulations.labelling` (``method="labelling
 proves optima in seconds, and the labelling search above that (10-500 times faster from N = 12 on)
 up to the labelling's ``MAX_AREAS``; beyond, ``ngroute``: the incumbent under the ng-route
 Lagrangian bound of :mod:`grassland.formulations.ngroute` (valid at any N; the MILP's bound is
-weak there). ``formulations`` never
+weak there), then the exact search of :mod:`grassland.formulations.ngexact` (backward labels
+under subset-free prefix tables) from that bound down. ``formulations`` never
 imports ``heuristics``: the incumbent travels as a plain ``(tour, sigma)`` argument.
 """
 
