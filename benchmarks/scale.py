@@ -134,8 +134,10 @@ def prove(
     if res.tour is not None and res.sigma is not None:
         ev = evaluate(inst, res.tour, res.sigma)
         assert ev.feasible, ev.violations  # the solvers re-score; this is the bench's own check
-    res.stats.setdefault("cpu_s", round(cpu, 3))
-    res.stats["max_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    stats = res.stats.to_dict()  # the bench's own numbers join the solver's, typed again
+    stats.setdefault("cpu_s", round(cpu, 3))
+    stats["max_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+    res.stats = stats
     params = {"threads": threads, "method": "auto", "incumbent": source,
               "memory_limit_gb": memory_limit_gb, "time_limit": time_limit}  # fmt: skip
     if schedule != "descend":  # the default is not written, so older records keep their key

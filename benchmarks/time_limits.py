@@ -72,7 +72,7 @@ def _one(name: str, inst: Instance, limit: float) -> dict[str, object]:
         wall = time.perf_counter() - start
         data, _ = build_solution(inst, name, 0, result)
         stopped = "stopped" in result.stats  # the guard stopped it (time or memory)
-        memory = stopped and result.stats.get("status") == "memory_limit"
+        memory = result.stop == "memory_limit"
         stop = "memory_limit" if memory else "killed" if stopped else "self"
         restored = data["restored"] if data["feasible"] else None
         if memory:  # what did not fit, as for a memory stop without a plan

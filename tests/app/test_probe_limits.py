@@ -78,7 +78,7 @@ def test_a_killed_run_returns_the_first_plan_and_says_so(tmp_path, monkeypatch):
     finally:
         guard.close()
     assert res.tour is not None and int(res.sigma.sum()) == inst.n
-    assert res.stats["status"] == "time_limit"
+    assert res.stop == "time_limit"
     assert "nearest-neighbour tour with one unit per area" in res.stats["stopped"]
 
 
