@@ -333,7 +333,7 @@ def _price(
         for v in range(n):
             s[v] = d0[p] + d0[v] + dist[p + 1, v + 1] if d0[v] <= d0[p] else np.inf
         levels = np.sort(s)
-        top, top_s = -1.0, 0.0
+        top, top_s, top_q = -1.0, 0.0, False
         for k in range(n):
             t = levels[k]
             if t == np.inf or battery - per_metre * t <= 0.0:
@@ -363,24 +363,32 @@ def _price(
                 val_q = np.inf
             val = min(val_u, val_q)
             if val > top:
-                top, top_s = val, t
+                top, top_s, top_q = val, t, val_q < val_u
         if top < 0.0:
             continue
         best = max(best, top)
-        # the column of p's best spread: the energy knapsack, scaled into the hopper
-        room = battery - per_metre * top_s
-        seed = 0.0
+        # the column of p's best spread: the binding knapsack's circles (the one of the lower
+        # value), scaled into the other constraint
+        energy_room = battery - per_metre * top_s
+        order, weight = (by_q, q) if top_q else (by_u, u)
+        room = hopper if top_q else energy_room
+        seed = energy = 0.0
         for v in range(n):
             out_sig[p, v] = 0.0
         for j in range(n):
-            v = by_u[j]
+            v = order[j]
             if s[v] > top_s or room <= 0.0:
                 continue
-            x = min(cap[v], room / u[v])
+            x = min(cap[v], room / weight[v])
             out_sig[p, v] = x
-            room -= x * u[v]
+            room -= x * weight[v]
             seed += x * q[v]
-        scale = 1.0 if seed <= hopper else hopper / seed
+            energy += x * u[v]
+        scale = 1.0
+        if seed > hopper:
+            scale = hopper / seed
+        if energy * scale > energy_room:
+            scale = energy_room / energy
         val = 0.0
         for v in range(n):
             out_sig[p, v] *= scale
@@ -423,25 +431,21 @@ def cover_lower_bound(
     per_metre = float(inst.k * inst.mass**1.5)
     battery = float(inst.battery_capacity)
     hopper = math.inf if inst.seed_capacity is None else float(inst.seed_capacity)
-    import highspy  # deferred: 0.24 s, and only when the packing stays above the other bounds
+    # deferred: 0.55 s, and only when the packing stays above the other bounds (HiGHS through
+    # scipy: the heuristics' import contract keeps solver packages such as highspy out)
+    from scipy.optimize import linprog
+    from scipy.sparse import csc_array, hstack
 
-    lp = highspy.Highs()
-    lp.setOptionValue("output_flag", False)
-    lp.setOptionValue("threads", 1)
-    inf = highspy.kHighsInf
-    none = np.zeros(0, dtype=np.int32)
-    lp.addRows(n, cap, np.full(n, inf), 0, none, none, np.zeros(0))
+    mats: list[csc_array] = []
 
     def add(columns: Sequence[tuple[np.ndarray, np.ndarray]]) -> None:
-        """Columns (rows, values) of the covering LP, each of cost 1 (a trip); the simplex
-        starts again from the last basis (HiGHS keeps it across added columns)."""
+        """Columns (rows, values) of the covering LP, each of cost 1 (a trip)."""
         if not columns:
             return
-        starts = np.cumsum([0] + [r.size for r, _ in columns[:-1]]).astype(np.int32)
-        rows = np.concatenate([r for r, _ in columns]).astype(np.int32)
+        rows = np.concatenate([r for r, _ in columns]).astype(np.int64)
+        cols = np.concatenate([np.full(r.size, j) for j, (r, _) in enumerate(columns)])
         vals = np.concatenate([v for _, v in columns]).astype(float)
-        k = len(columns)
-        lp.addCols(k, np.ones(k), np.zeros(k), np.full(k, inf), rows.size, starts, rows, vals)
+        mats.append(csc_array((vals, (rows, cols)), shape=(n, len(columns))))
 
     # one column per area, so the LP is always feasible: the most of its circles a trip to it
     # alone could sow in the relaxation; then the feasible trips given
@@ -468,10 +472,12 @@ def cover_lower_bound(
         if rnd > 0 and (new.shape[0] == 0 or time.perf_counter() - start > seconds):
             break
         add([(np.flatnonzero(c > 0.0), c[c > 0.0]) for c in new if (c > 0.0).any()])
-        lp.run()
-        if lp.getModelStatus() != highspy.HighsModelStatus.kOptimal:  # pragma: no cover
-            break  # the singleton columns keep it feasible and the costs keep it bounded
-        pi = np.maximum(0.0, np.asarray(lp.getSolution().row_dual, dtype=float))
+        a = hstack(mats).tocsc()
+        res = linprog(np.ones(a.shape[1]), A_ub=-a, b_ub=-cap, bounds=(0, None),
+                      method="highs")  # fmt: skip
+        if res.status != 0:  # pragma: no cover - the singleton columns keep it feasible
+            break
+        pi = np.maximum(0.0, -np.asarray(res.ineqlin.marginals, dtype=float))
     # the duals are a floating-point LP's: the bound is rounded up only past 1e-6
     return math.ceil(best - 1e-6)
 
