@@ -29,6 +29,7 @@ from typing import Protocol
 
 import numba
 import numpy as np
+from scipy.sparse import csc_array, hstack
 
 from grassland.core import budget
 from grassland.core.allocation import InstanceArrays, greedy_allocation
@@ -434,7 +435,6 @@ def cover_lower_bound(
     # deferred: 0.55 s, and only when the packing stays above the other bounds (HiGHS through
     # scipy: the heuristics' import contract keeps solver packages such as highspy out)
     from scipy.optimize import linprog
-    from scipy.sparse import csc_array, hstack
 
     mats: list[csc_array] = []
 
@@ -478,6 +478,10 @@ def cover_lower_bound(
         if res.status != 0:  # pragma: no cover - the singleton columns keep it feasible
             break
         pi = np.maximum(0.0, -np.asarray(res.ineqlin.marginals, dtype=float))
+        # the LP over the columns so far is at least the relaxation's optimum, which is at least
+        # every bound to come: once their ceilings meet, no round can raise the bound
+        if rnd > 0 and math.ceil(best - 1e-6) >= math.ceil(float(res.fun) - 1e-6):
+            break
     # the duals are a floating-point LP's: the bound is rounded up only past 1e-6
     return math.ceil(best - 1e-6)
 
