@@ -398,14 +398,14 @@ def _price(
     return best
 
 
-#: The column generation of :func:`cover_lower_bound`: at most this many rounds and seconds.
+#: The column generation of :func:`cover_lower_bound`: at most this many rounds (a counted
+#: budget, so the bound does not depend on the machine's load); seconds only under a time limit.
 COVER_ROUNDS = 300
-COVER_BOUND_SECONDS = 20.0
 
 
 def cover_lower_bound(
     inst: Instance, trips: Sequence[tuple[np.ndarray, np.ndarray]] = (),
-    seconds: float = COVER_BOUND_SECONDS,
+    seconds: float | None = None,
 ) -> int:  # fmt: skip
     """A lower bound on the trips that sow every circle of ``inst`` (its capacities), by the
     LP duality of set covering (docs/field.md, "Lower bound", *cover*).
@@ -420,7 +420,7 @@ def cover_lower_bound(
     power's tangent), within the battery and the hopper; a fractional knapsack bounds that.
     The weights are the duals of the covering LP over ``trips`` (feasible trips, compact area
     indices, e.g. the packing's) and over the relaxation's own best columns, added round after
-    round (column generation) until none improves it, or ``seconds`` / :data:`COVER_ROUNDS`
+    round (column generation) until none improves it, or :data:`COVER_ROUNDS` (or ``seconds``)
     run out: every round's ``(pi . cap) / U`` is valid, the best is kept."""
 
     n = inst.n
@@ -469,7 +469,8 @@ def cover_lower_bound(
         if rnd > 0:
             best = max(best, float(pi @ cap) / top)
         new = out_sig[out_val > (1.0 + 1e-7 if rnd > 0 else -1.0)]
-        if rnd > 0 and (new.shape[0] == 0 or time.perf_counter() - start > seconds):
+        late = seconds is not None and time.perf_counter() - start > seconds
+        if rnd > 0 and (new.shape[0] == 0 or late):
             break
         add([(np.flatnonzero(c > 0.0), c[c > 0.0]) for c in new if (c > 0.0).any()])
         a = hstack(mats).tocsc()
@@ -955,7 +956,7 @@ def plan_until_done(
         left = budget.time_left()
         cover = cover_lower_bound(
             eng.instance, list(eng.pool.values()),
-            COVER_BOUND_SECONDS if left is None else min(COVER_BOUND_SECONDS, 0.25 * left),
+            None if left is None else 0.25 * left,
         )  # fmt: skip
         bound = replace(bound, by_cover=cover)
         if progress is not None and cover > max(bound.by_energy, bound.by_seed):
