@@ -37,7 +37,10 @@ nearest-neighbour tour, so it is never below greedy; the nearest-neighbour exact
 a candidate and the better plan is handed in, so the warm start is never below the old one (at
 N = 70 with a 0.5 s share the nearest-neighbour allocation was the better one: 182 and 393
 against coop-dp's greedy plans). The committed references' plans at N = 100 (289 and 579 under
-bounds 447 and 971) came from coop-dp (30 s, quiet machine) and the nearest-neighbour tour.
+bounds 447 and 971) came from coop-dp (30 s, quiet machine) and the nearest-neighbour tour. End
+to end, ``grassland solve uniform-s1000-n100-i1.json -a exact --param method=ngroute --param
+threads=1 --time-limit 120`` (a 6 s share, the test suite running alongside) now returns 598,
+which ``grassland verify`` accepts, where the reference's run had 579.
 """
 
 from __future__ import annotations
