@@ -192,12 +192,12 @@ def _now() -> str:
     return datetime.now(UTC).isoformat(timespec="seconds")
 
 
-def _serial(tasks: Sequence[Task]) -> Iterator[RunRecord]:
+def serial_rows(tasks: Sequence[Task]) -> Iterator[RunRecord]:
     for t in tasks:
         yield execute(t)
 
 
-def _joblib(tasks: Sequence[Task], jobs: int) -> Iterator[RunRecord]:
+def joblib_rows(tasks: Sequence[Task], jobs: int) -> Iterator[RunRecord]:
     # heavy: joblib (loky) loads only for --jobs N
     from joblib import Parallel, delayed
     from joblib._parallel_backends import LokyBackend
@@ -208,7 +208,7 @@ def _joblib(tasks: Sequence[Task], jobs: int) -> Iterator[RunRecord]:
     yield from par(delayed(execute)(t) for t in tasks)
 
 
-def _dask(tasks: Sequence[Task], scheduler: str) -> Iterator[RunRecord]:
+def dask_rows(tasks: Sequence[Task], scheduler: str) -> Iterator[RunRecord]:
     from distributed import Client, as_completed  # optional: Dask, only for --scheduler
 
     with Client(scheduler) as client:
@@ -285,11 +285,11 @@ def _drive(
     added: set[tuple[str, str, int, str]],
 ) -> None:
     if scheduler is not None:
-        rows: Iterable[RunRecord] = _dask(todo, scheduler)
+        rows: Iterable[RunRecord] = dask_rows(todo, scheduler)
     elif jobs > 1:
-        rows = _joblib(todo, jobs)
+        rows = joblib_rows(todo, jobs)
     else:
-        rows = _serial(todo)
+        rows = serial_rows(todo)
     if any(t.spec.kind == "outside" for t in todo):  # their workers may have run plugin code
         rows = _rescored(rows, todo)
     with tqdm(

@@ -179,7 +179,8 @@ def _references() -> ModuleType:
 #: adds the field's (:mod:`grassland.cli`, one layer up).
 APP_COMMANDS: dict[str, Command] = {
     "compare": Command("run algorithms on an instance set; tables and figures", _compare),
-    "exact-set": Command("proven optima for a shipped set (make exact)", _exact_set),
+    "exact-set": Command("proven optima for a set or instance files; --jobs N, --scheduler",
+                         _exact_set),
     "score": Command("gap tables for solution files written by any program", _score),
     "export": Command("a run store as long-format CSV and IOHprofiler data", _export),
     "plot": Command("draw an instance and a plan as a PNG", _plot),

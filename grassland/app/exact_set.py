@@ -38,10 +38,10 @@ from typing import Any
 from grassland.app import algorithms, runner, validate
 from grassland.app.campaign import (
     Task,
-    _dask,
-    _joblib,
-    _serial,
     cap_jobs,
+    dask_rows,
+    joblib_rows,
+    serial_rows,
     usable_cores,
 )
 from grassland.app.records import RunRecord
@@ -173,11 +173,11 @@ def run_proofs(
     is an :class:`InputError`."""
     rows: Iterable[RunRecord]
     if scheduler is not None:
-        rows = _dask(tasks, scheduler)
+        rows = dask_rows(tasks, scheduler)
     elif jobs > 1:
-        rows = _joblib(tasks, jobs)
+        rows = joblib_rows(tasks, jobs)
     else:
-        rows = _serial(tasks)
+        rows = serial_rows(tasks)
     got = 0
     try:
         for row in rows:
