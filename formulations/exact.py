@@ -67,7 +67,7 @@ def check_params(params: dict[str, Any]) -> dict[str, Any]:
         )
     out = {"threads": 1, "method": "auto", "tangents": 16,
            "oa_scope": "load", "max_passes": 1000, "memory_limit_gb": 6.0,
-           "schedule": "descend", "ng_cells": "load", "ng_prove": True,
+           "schedule": "descend", "ng_cells": "load", "ng_prove": False,
            **params}
     mem = out["memory_limit_gb"]
     if isinstance(mem, bool) or not isinstance(mem, int | float) or not mem > 0:
@@ -98,7 +98,7 @@ def _auto_method(inst: Instance) -> str:
 
 
 def _solve_ngroute(inst: Instance, incumbent: Plan | None, left: float | None, threads: int,
-                   memory_limit_gb: float, cells: str = "load", ng_prove: bool = True) -> Result:
+                   memory_limit_gb: float, cells: str = "load", ng_prove: bool = False) -> Result:
     """The incumbent (handed in, or the exact allocation of the nearest-neighbour tours) under
     the tighter of the ng-route Lagrangian bound (:mod:`grassland.formulations.ngroute`) and the
     every-tour relaxation; then, with ``ng_prove`` and a gap left, the exact search of
@@ -202,8 +202,9 @@ def solve(
     ``descend`` default, the targets from the root bound down, so a stopped search keeps the
     bound it proved; ``ascend``, from the incumbent up), ``ng_cells`` (ng-route: ``load``
     default, a load grid under a battery price; ``units``, cells by exact units), ``ng_prove``
-    (ng-route: ``true`` default, the exact search of :mod:`grassland.formulations.ngexact` from
-    the ng bound down while time is left; ``false``, the bound alone).
+    (ng-route: ``false`` default, the bound alone; ``true``, then the exact search of
+    :mod:`grassland.formulations.ngexact` from the ng bound down while time is left: it proved
+    nothing at N = 30 in 25 minutes, docs/exact.md).
 
     Returns
     -------

@@ -153,7 +153,7 @@ def test_memory_guard_stops_with_memory_limit() -> None:
 def test_exact_ngroute_proves_with_the_search() -> None:
     name, opt = next(r for r in _references(12, 10) if r[0].startswith("small-s700"))
     inst = _inst(name)
-    res = exact.solve(inst, method="ngroute", threads=1)
+    res = exact.solve(inst, method="ngroute", threads=1, ng_prove=True)
     assert res.exact is not None
     assert res.exact.status == "optimal" and res.exact.upper_bound == opt
     assert res.tour is not None and res.sigma is not None
@@ -162,7 +162,7 @@ def test_exact_ngroute_proves_with_the_search() -> None:
     if "ng_prove_status" in res.stats:  # the ng bound alone may already meet the plan
         assert res.stats["upper_bound_source"] in ("ngexact", "ngroute", "relaxation")
         assert all(t["result"] == "unreachable" for t in res.stats["ng_prove_targets"])
-    off = exact.solve(inst, method="ngroute", threads=1, ng_prove=False)
+    off = exact.solve(inst, method="ngroute", threads=1)  # the default: the bound alone
     assert "ng_prove_status" not in off.stats
     assert off.exact is not None and off.exact.upper_bound >= opt
     with pytest.raises(InputError, match="ng_prove"):
