@@ -116,6 +116,15 @@ class _Data:
     seed_cap: float
     load_dominance: bool = False
 
+    @property
+    def model(self) -> Any:
+        """The same data as the kernels' :data:`~.labelling_kernels.Model` record."""
+        return kern.Model(
+            self.q, self.u, self.cap, self.dist, self.order_d0, self.hk, self.tab,
+            self.tab_loads, self.arrive, self.mass, self.k, self.limit, self.prune_limit,
+            self.seed_cap, self.n, self.load_dominance,
+        )
+
 
 def _table_rows(n: int) -> int:
     """Rows of the load-path table: each costs ``O(2^n n^2)`` time and ``2^n`` entries."""
@@ -189,31 +198,8 @@ def _data(inst: Instance, threads: int = 1) -> _Data:
 
 
 def _expand(data: _Data, masks: np.ndarray, prev: dict[str, Any], pos: np.ndarray, target: int):  # type: ignore[no-untyped-def]
-    return kern.expand(
-        masks,
-        pos,
-        prev["off"],
-        prev["U"],
-        prev["L"],
-        prev["E"],
-        data.q,
-        data.u,
-        data.cap,
-        data.dist,
-        data.order_d0,
-        data.hk,
-        data.tab,
-        data.tab_loads,
-        data.arrive,
-        data.mass,
-        data.k,
-        data.limit,
-        data.prune_limit,
-        data.seed_cap,
-        target,
-        data.n,
-        data.load_dominance,
-    )
+    parents = (pos, prev["off"], prev["U"], prev["L"], prev["E"])
+    return kern.expand_stage(masks, parents, data.model, target)
 
 
 def _stage0(n: int) -> dict[str, Any]:
@@ -387,9 +373,7 @@ def stopped_upper_bound(inst: Instance, data: _Data | None = None) -> tuple[int,
     The tighter of the root bound (:func:`root_upper_bound`, when the tables were built) and the
     every-tour convex relaxation of :func:`grassland.formulations.relaxation.global_upper_bound`.
     """
-    from grassland.formulations.relaxation import global_upper_bound
-
-    relax = global_upper_bound(inst)
+    relax = _relaxation_bound(inst)
     options: list[tuple[int, str]] = []
     if relax.bound is not None:
         options.append((relax.bound, "relaxation"))
@@ -400,6 +384,15 @@ def stopped_upper_bound(inst: Instance, data: _Data | None = None) -> tuple[int,
     if not options:
         return int(inst.cap.sum()), "capacities"
     return min(options)
+
+
+def _relaxation_bound(inst: Instance) -> Any:
+    """The every-tour convex relaxation's bound
+    (:func:`grassland.formulations.relaxation.global_upper_bound`)."""
+    # imported on use: cvxpy is heavy, and exact.py imports this module for its constants
+    from grassland.formulations.relaxation import global_upper_bound as relaxation_bound
+
+    return relaxation_bound(inst)
 
 
 def _internal_incumbent(inst: Instance) -> tuple[np.ndarray, np.ndarray] | None:
@@ -436,6 +429,265 @@ def best_candidate(
         elif units > best_units:
             best, best_units = (tour, sigma), units
     return best, best_units, rejected
+
+
+@dataclass
+class _Run:
+    """What one call of :func:`solve_labelling` knows so far; :func:`_result` turns it into the
+    result and its ``stats`` (built there, once)."""
+
+    inst: Instance
+    threads: int
+    schedule: str
+    start: float
+    cpu_start: float
+    deadline: float
+    limit_bytes: float  # the memory guard (the run's memory limit caps it)
+    need: int  # the tables' estimated bytes
+    best: tuple[np.ndarray, np.ndarray] | None
+    best_units: int
+    incumbent_restored: int | None
+    incumbent_rejected: int
+    relaxed: Any = None  # the every-tour relaxation's result
+    data: _Data | None = None
+    status: str = "optimal"  # "optimal" while searching; "optimal_relaxation" etc. on a shortcut
+    target: int = 0
+    peak: int = 0  # what was held: nothing until the tables are built
+    created: int = 0
+    kept: int = 0
+    round_targets: list[int] = field(default_factory=list)
+    round_seconds: list[float] = field(default_factory=list)
+    proved_below: int | None = None  # descend: the lowest target proved unreachable so far
+    target_proved: int | None = None  # the target the last search proved unreachable
+    tables_skipped: str | None = None
+
+
+def _check_arguments(n: int, threads: int, schedule: str, time_limit: float | None) -> None:
+    if n > MAX_AREAS:
+        raise InputError(f"labelling: at most {MAX_AREAS} restorable areas, got {n}")
+    if threads < 1:
+        raise InputError(f"labelling: threads must be >= 1, got {threads}")
+    if schedule not in SCHEDULES:
+        raise InputError(
+            f"labelling: schedule must be one of {', '.join(SCHEDULES)}, got {schedule!r}"
+        )
+    if time_limit is not None and not time_limit > 0:
+        raise InputError(f"labelling: time_limit must be > 0, got {time_limit}")
+
+
+def _setup(
+    inst: Instance,
+    incumbent: tuple[Any, Any] | None,
+    time_limit: float | None,
+    threads: int,
+    memory_limit_gb: float,
+    schedule: str,
+) -> _Run:
+    """Step 1: the arguments checked, the clocks started, the best incumbent the evaluator
+    accepts (the one handed in or the nearest-neighbour tour's exact allocation) and the memory
+    guard."""
+    start = time.perf_counter()
+    cpu_start = time.process_time()
+    _check_arguments(inst.n, threads, schedule, time_limit)
+    deadline = math.inf if time_limit is None else start + time_limit
+    best, best_units, rejected = best_candidate(inst, (incumbent, _internal_incumbent(inst)))
+    # One meaning for both guards: the run's memory limit (``--memory-limit``, the guarded
+    # child's hard limit, seen here as the budget scope) caps this soft one, so the search stops
+    # cleanly with its bound before the hard limit would end the run without one.
+    limit_bytes = memory_limit_gb * 2**30
+    run_budget = budget.memory_budget()
+    if run_budget is not None:
+        limit_bytes = min(limit_bytes, run_budget)
+    return _Run(
+        inst=inst,
+        threads=threads,
+        schedule=schedule,
+        start=start,
+        cpu_start=cpu_start,
+        deadline=deadline,
+        limit_bytes=limit_bytes,
+        need=table_bytes(inst.n, threads),
+        best=best,
+        best_units=best_units,
+        incumbent_restored=best_units if best is not None else None,
+        incumbent_rejected=rejected,
+        target=max(best_units + 1, inst.n),
+    )
+
+
+def _tables(run: _Run) -> None:
+    """Step 2: the bounds before any search. First the every-tour relaxation (well under a
+    second; the tables take up to a minute): it may already meet the incumbent (then the
+    incumbent is optimal) or prove there is no plan. Then the tables, unless they would not fit
+    the memory guard or could not be built in the time left (no deadline check runs while they
+    are built): the search then stops at once with the relaxation bound rather than be killed
+    without any bound. Then the root bound, which may meet the incumbent too."""
+    run.relaxed = _relaxation_bound(run.inst)
+    relaxed = run.relaxed
+    if relaxed.status == "infeasible" and run.best is None:
+        run.status = "infeasible_relaxation"
+    elif relaxed.bound is not None and run.best_units >= relaxed.bound:
+        run.status = "optimal_relaxation"
+    elif run.need > run.limit_bytes:
+        run.status = "memory_limit"  # the tables alone would not fit: fail cleanly, with the bound
+    elif time.perf_counter() + (build := table_seconds(run.inst.n, run.threads)) > run.deadline:
+        run.status = "time_limit"
+        run.tables_skipped = (
+            f"about {build:.1f} s to build the tables, "
+            f"{max(run.deadline - time.perf_counter(), 0.0):.1f} s left"
+        )
+    else:
+        run.data = _data(run.inst, run.threads)
+        run.peak = run.need
+        _first_target(run, root_upper_bound(run.inst, run.data))
+
+
+def _first_target(run: _Run, root: int) -> None:
+    """Step 3, the target schedule's start: ``descend`` from the root bound (no plan reaches
+    ``root + 1``), ``ascend`` from the incumbent plus one (set by :func:`_setup`)."""
+    if run.best is not None and root <= run.best_units:
+        run.status = "optimal_root"  # milliseconds: the incumbent already meets the root bound
+    elif time.perf_counter() > run.deadline:
+        run.status = "time_limit"
+    elif run.schedule == "descend":
+        run.target = max(root, run.inst.n)
+
+
+def _after_plan(run: _Run, res: _Search) -> bool:
+    """Step 3, the schedule after a search found a plan for ``run.target``: the plan re-scored
+    by the core evaluator (a disagreement is a bug, never a result) and re-allocated exactly on
+    its tour (it may take more units than the target asked for). ``descend``: every target above
+    was proved unreachable (the first by the root bound), so the plan is optimal; ``ascend``:
+    the next target is its total plus one. Returns whether to search again."""
+    inst = run.inst
+    assert res.tour is not None and res.sigma is not None
+    units = _check_plan(inst, res.tour, res.sigma)
+    if units is None or units < run.target:
+        raise RuntimeError(
+            f"labelling: a plan for target {run.target} failed the evaluator on "
+            f"{inst.name}; this is a bug"
+        )
+    run.best, run.best_units = (res.tour, res.sigma), units
+    alloc = exact_allocation(inst, res.tour)
+    if alloc.sigma is not None:
+        more = _check_plan(inst, res.tour, alloc.sigma)
+        if more is not None and more > run.best_units:
+            run.best, run.best_units = (res.tour, alloc.sigma), more
+    if run.schedule == "descend":
+        if run.best_units > run.target:
+            raise RuntimeError(
+                f"labelling: a plan of {run.best_units} units above the proved bound "
+                f"{run.target} on {inst.name}; this is a bug"
+            )
+        run.target = run.best_units + 1  # proved unreachable before (or by the root)
+        run.target_proved = run.target
+        return False
+    run.target = run.best_units + 1
+    if run.relaxed.bound is not None and run.best_units >= run.relaxed.bound:
+        run.status = "optimal_relaxation"  # the new plan meets the relaxation
+        return False
+    return True
+
+
+def _after_proof(run: _Run) -> bool:
+    """Step 3, the schedule after ``run.target`` was proved unreachable: ``descend`` goes one
+    lower while that is above both the incumbent and one unit everywhere; otherwise the proof
+    is the last (optimal with a plan, infeasible without). Returns whether to search again."""
+    if run.schedule == "descend" and run.target - 1 > max(run.best_units, run.inst.n - 1):
+        run.proved_below = run.target
+        run.target -= 1
+        return True
+    run.target_proved = run.target
+    run.status = "optimal" if run.best is not None else "infeasible"
+    return False
+
+
+def _one_target(run: _Run, pool: ThreadPoolExecutor | None) -> bool:
+    """Step 4: one feasibility search for ``run.target``, its counts added to the run; returns
+    whether the schedule asks for another."""
+    assert run.data is not None
+    round_start = time.perf_counter()
+    res = _search(run.data, run.target, run.deadline, run.threads, run.limit_bytes, pool)
+    run.created += res.created
+    run.kept += res.kept
+    run.peak = max(run.peak, res.peak_bytes)
+    run.round_targets.append(run.target)
+    run.round_seconds.append(round(time.perf_counter() - round_start, 3))
+    if res.status == "found":
+        return _after_plan(run, res)
+    if res.status == "proved":
+        return _after_proof(run)
+    run.status = res.status  # time_limit or memory_limit
+    return False
+
+
+def _result(run: _Run) -> Result:
+    """Step 5: the status and both bounds, the ``stats`` written in one place, the result.
+
+    A shortcut (relaxation or root bound met, relaxation infeasible) proves the incumbent; a
+    finished schedule proves ``target - 1``; a stopped run takes the tightest valid bound (the
+    lowest target ``descend`` proved unreachable minus one, the root bound or the relaxation),
+    and is optimal after all when its plan meets it.
+    """
+    inst, best, best_units = run.inst, run.best, run.best_units
+    status = run.status
+    target_proved = run.target_proved
+    lowest = None
+    shortcut = status in ("optimal_relaxation", "infeasible_relaxation", "optimal_root")
+    if shortcut:
+        status, source = status.split("_")
+        upper = None if best is None else best_units
+        target_proved = inst.n if best is None else best_units + 1
+    elif status in ("optimal", "infeasible"):
+        upper = run.target - 1 if best is not None else None
+        source = "proof"
+    else:
+        target_proved = None
+        upper, source = stopped_upper_bound(inst, run.data)
+        if run.proved_below is not None and run.proved_below - 1 < upper:
+            upper, source = run.proved_below - 1, "search"
+            lowest = run.proved_below
+        if best is not None and upper < best_units:
+            raise RuntimeError(f"labelling: bound {upper} below a feasible plan on {inst.name}")
+        if best is not None and upper == best_units:
+            # stopped, but the plan meets a proven bound: that is a proof after all
+            status, upper = "optimal", best_units
+            target_proved = best_units + 1
+    stats: dict[str, Any] = {
+        "bound": BOUND_NAME,
+        "method": "labelling",
+        "threads": run.threads,
+        "incumbent_restored": run.incumbent_restored,
+        "incumbent_rejected": run.incumbent_rejected,
+    }
+    if run.tables_skipped is not None:
+        stats["tables_skipped"] = run.tables_skipped
+    if run.round_targets:
+        stats["round_targets"] = run.round_targets
+        stats["round_seconds"] = run.round_seconds
+    if shortcut:  # the keys in the order they always had
+        stats["upper_bound_source"] = source
+        stats["target_proved_infeasible"] = target_proved
+    else:
+        stats["target_proved_infeasible"] = target_proved
+        stats["upper_bound_source"] = source
+    if lowest is not None:
+        stats["lowest_target_proved_infeasible"] = lowest
+    stats.update(
+        labels=run.created,
+        labels_kept=run.kept,
+        rounds=len(run.round_targets),
+        peak_memory_mb=round(run.peak / 2**20, 1),
+        tables_mb=round(run.need / 2**20, 1),
+        cpu_s=round(time.process_time() - run.cpu_start, 3),
+    )
+    return Result(
+        tour=None if best is None else best[0],
+        sigma=None if best is None else best[1],
+        runtime_s=time.perf_counter() - run.start,
+        stats=stats,
+        exact=ExactStats(status, upper, best_units if best is not None else None, "labelling"),
+    )
 
 
 def solve_labelling(
@@ -481,155 +733,14 @@ def solve_labelling(
         ``rounds``, ``peak_memory_mb`` (labels and tables held), ``cpu_s`` (process CPU time,
         all threads: the machine is shared).
     """
-    start = time.perf_counter()
-    cpu_start = time.process_time()
-    n = inst.n
-    if n > MAX_AREAS:
-        raise InputError(f"labelling: at most {MAX_AREAS} restorable areas, got {n}")
-    if threads < 1:
-        raise InputError(f"labelling: threads must be >= 1, got {threads}")
-    if schedule not in SCHEDULES:
-        raise InputError(
-            f"labelling: schedule must be one of {', '.join(SCHEDULES)}, got {schedule!r}"
-        )
-    if time_limit is not None and not time_limit > 0:
-        raise InputError(f"labelling: time_limit must be > 0, got {time_limit}")
-    deadline = math.inf if time_limit is None else start + time_limit
-    stats: dict[str, Any] = {"bound": BOUND_NAME, "method": "labelling", "threads": threads}
-    best, best_units, rejected = best_candidate(inst, (incumbent, _internal_incumbent(inst)))
-    stats["incumbent_restored"] = best_units if best is not None else None
-    stats["incumbent_rejected"] = rejected
-    # One meaning for both guards: the run's memory limit (``--memory-limit``, the guarded
-    # child's hard limit, seen here as the budget scope) caps this soft one, so the search stops
-    # cleanly with its bound before the hard limit would end the run without one.
-    limit_bytes = memory_limit_gb * 2**30
-    run_budget = budget.memory_budget()
-    if run_budget is not None:
-        limit_bytes = min(limit_bytes, run_budget)
-    data: _Data | None = None
-    target = max(best_units + 1, n)
-    created = kept = rounds = 0
-    need = table_bytes(n, threads)
-    peak = 0  # what was held: nothing until the tables are built
-    status = "optimal"
-    # first the every-tour relaxation (well under a second; the tables take up to a minute): it
-    # may already meet the incumbent (then the incumbent is optimal) or prove there is no plan
-    from grassland.formulations.relaxation import global_upper_bound
-
-    relaxed = global_upper_bound(inst)
-    if relaxed.status == "infeasible" and best is None:
-        status = "infeasible_relaxation"
-    elif relaxed.bound is not None and best_units >= relaxed.bound:
-        status = "optimal_relaxation"
-    elif need > limit_bytes:
-        status = "memory_limit"  # the tables alone would not fit: fail cleanly, with the bound
-    elif time.perf_counter() + (build := table_seconds(n, threads)) > deadline:
-        # the tables could not be built in the time left (no deadline check runs while they are):
-        # stop now with the relaxation bound rather than be killed without any bound
-        status = "time_limit"
-        stats["tables_skipped"] = (
-            f"about {build:.1f} s to build the tables, "
-            f"{max(deadline - time.perf_counter(), 0.0):.1f} s left"
-        )
-    else:
-        data = _data(inst, threads)
-        peak = need
-        root = root_upper_bound(inst, data)
-        if best is not None and root <= best_units:
-            status = "optimal_root"  # milliseconds: the incumbent already meets the root bound
-        elif time.perf_counter() > deadline:
-            status = "time_limit"
-        elif schedule == "descend":
-            target = max(root, n)
-    proved_below = None  # descend: the lowest target proved unreachable so far
-    pool = ThreadPoolExecutor(threads) if threads > 1 and data is not None else None
+    run = _setup(inst, incumbent, time_limit, threads, memory_limit_gb, schedule)
+    _tables(run)
+    pool = ThreadPoolExecutor(threads) if threads > 1 and run.data is not None else None
     try:
-        while data is not None and status == "optimal":
-            rounds += 1
-            round_start = time.perf_counter()
-            res = _search(data, target, deadline, threads, limit_bytes, pool)
-            created += res.created
-            kept += res.kept
-            peak = max(peak, res.peak_bytes)
-            stats.setdefault("round_targets", []).append(target)
-            stats.setdefault("round_seconds", []).append(
-                round(time.perf_counter() - round_start, 3)
-            )
-            if res.status == "found":
-                assert res.tour is not None and res.sigma is not None
-                units = _check_plan(inst, res.tour, res.sigma)
-                if units is None or units < target:
-                    raise RuntimeError(
-                        f"labelling: a plan for target {target} failed the evaluator on "
-                        f"{inst.name}; this is a bug"
-                    )
-                best, best_units = (res.tour, res.sigma), units
-                # the found tour may take more units than the target asked for
-                alloc = exact_allocation(inst, res.tour)
-                if alloc.sigma is not None:
-                    more = _check_plan(inst, res.tour, alloc.sigma)
-                    if more is not None and more > best_units:
-                        best, best_units = (res.tour, alloc.sigma), more
-                if schedule == "descend":
-                    # every target above was proved unreachable (the first by the root bound)
-                    if best_units > target:
-                        raise RuntimeError(
-                            f"labelling: a plan of {best_units} units above the proved bound "
-                            f"{target} on {inst.name}; this is a bug"
-                        )
-                    target = best_units + 1  # proved unreachable before (or by the root)
-                    stats["target_proved_infeasible"] = target
-                    break
-                target = best_units + 1
-                if relaxed.bound is not None and best_units >= relaxed.bound:
-                    status = "optimal_relaxation"  # the new plan meets the relaxation
-                    break
-                continue
-            if res.status == "proved":
-                if schedule == "descend" and target - 1 > max(best_units, n - 1):
-                    proved_below = target
-                    target -= 1
-                    continue
-                stats["target_proved_infeasible"] = target
-                status = "optimal" if best is not None else "infeasible"
-            else:
-                status = res.status
-            break
+        searching = run.data is not None and run.status == "optimal"
+        while searching:
+            searching = _one_target(run, pool)
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
-    if status in ("optimal_relaxation", "infeasible_relaxation", "optimal_root"):
-        status, stats["upper_bound_source"] = status.split("_")
-        upper = None if best is None else best_units
-        stats["target_proved_infeasible"] = n if best is None else best_units + 1
-    elif status in ("optimal", "infeasible"):
-        upper = target - 1 if best is not None else None
-        stats["upper_bound_source"] = "proof"
-    else:
-        stats["target_proved_infeasible"] = None
-        upper, stats["upper_bound_source"] = stopped_upper_bound(inst, data)
-        if proved_below is not None and proved_below - 1 < upper:
-            upper, stats["upper_bound_source"] = proved_below - 1, "search"
-            stats["lowest_target_proved_infeasible"] = proved_below
-        if best is not None and upper < best_units:
-            raise RuntimeError(f"labelling: bound {upper} below a feasible plan on {inst.name}")
-        if best is not None and upper == best_units:
-            # stopped, but the plan meets a proven bound: that is a proof after all
-            status, upper = "optimal", best_units
-            stats["target_proved_infeasible"] = best_units + 1
-    lower = best_units if best is not None else None
-    stats.update(
-        labels=created,
-        labels_kept=kept,
-        rounds=rounds,
-        peak_memory_mb=round(peak / 2**20, 1),
-        tables_mb=round(need / 2**20, 1),
-        cpu_s=round(time.process_time() - cpu_start, 3),
-    )
-    return Result(
-        tour=None if best is None else best[0],
-        sigma=None if best is None else best[1],
-        runtime_s=time.perf_counter() - start,
-        stats=stats,
-        exact=ExactStats(status, upper, lower, "labelling"),
-    )
+    return _result(run)

@@ -15,6 +15,8 @@ Held-Karp table ``hk`` is the compact one of :func:`grassland.core.tours.held_ka
 
 from __future__ import annotations
 
+from collections import namedtuple
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numba
@@ -148,8 +150,6 @@ def load_path_tables(
 ) -> np.ndarray:
     """:func:`load_path_table` for every load of ``loads`` (rows), on ``threads`` threads, or as
     jobs of ``pool`` (a ``concurrent.futures`` executor whose other jobs share its threads)."""
-    from concurrent.futures import ThreadPoolExecutor
-
     if pool is None and threads > 1:
         with ThreadPoolExecutor(threads) as own:
             return load_path_tables(dist, q, n, mass, loads, pool=own)
@@ -203,34 +203,10 @@ def _pow15(x: float) -> float:
 
 
 @numba.njit(cache=True)
-def _grow_f(a: np.ndarray, need: int) -> np.ndarray:
-    if need <= a.shape[0]:
-        return a
-    b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
-    b[: a.shape[0]] = a
-    return b
-
-
-@numba.njit(cache=True)
-def _grow_i32(a: np.ndarray, need: int) -> np.ndarray:
-    if need <= a.shape[0]:
-        return a
-    b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
-    b[: a.shape[0]] = a
-    return b
-
-
-@numba.njit(cache=True)
-def _grow_i64(a: np.ndarray, need: int) -> np.ndarray:
-    if need <= a.shape[0]:
-        return a
-    b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
-    b[: a.shape[0]] = a
-    return b
-
-
-@numba.njit(cache=True)
-def _grow_i16(a: np.ndarray, need: int) -> np.ndarray:
+def _grow(a: np.ndarray, need: int) -> np.ndarray:
+    """``a`` itself if it holds ``need`` entries, else a copy at least twice as long (its first
+    ``len(a)`` entries kept). One function for every dtype: numba compiles one version per
+    array type it is called with (int16, int32, int64, float64 here)."""
     if need <= a.shape[0]:
         return a
     b = np.empty(max(need, 2 * a.shape[0]), dtype=a.dtype)
@@ -550,37 +526,343 @@ def load_dominates(u_a: int, l_a: float, e_a: float, u_b: int, l_b: float, e_b: 
     return e_a + (x * np.sqrt(x) - 1.0) * room_b <= e_b
 
 
+#: The instance and the bound's tables as :func:`expand_stage` reads them (built once per search
+#: by :mod:`.labelling`): ``q``, ``u`` (work of one unit), ``cap``, ``dist``, ``order_d0`` (areas
+#: by radial distance), ``hk`` (compact Held-Karp table), ``tab`` and ``tab_loads`` (load-path
+#: table and its loads), ``arrive`` (:func:`arrival_bounds`), ``mass``, ``k``, ``limit`` (the
+#: battery), ``prune_limit`` (with the pruning slack), ``seed_cap``, ``n`` and ``load_dominance``.
+Model = namedtuple(
+    "Model",
+    "q u cap dist order_d0 hk tab tab_loads arrive mass k limit prune_limit seed_cap n "
+    "load_dominance",
+)
+#: Five label arrays that grow together: units, load, energy, parent index and sigma.
+_Labels = namedtuple("_Labels", "u l e par sig")
+#: What one new mask knows about its remaining areas ``R`` (the same for all its buckets):
+#: per remaining area in radial order (``r_u`` work at sigma 1, ``r_q = 1.5 k q``, ``r_qq = q``,
+#: ``r_ec = c - 1`` room for extras, ``r_area``, ``end_d`` radial distance), the radial load
+#: segments (``seg_len``, ``seg_q``), ``ext_floor[need]`` (a floor of the extras part for the whole
+#: mask) and the scalars of the bound.
+_Rest = namedtuple(
+    "_Rest",
+    "r_u r_q r_qq r_ec r_area end_d seg_len seg_q ext_floor rest r nseg d_far u_rest q_rest plen "
+    "q_min u_min u_cap room_total",
+)
+#: Scratch of the extras pricings, allocated once per call (contents never carried over).
+_Work = namedtuple(
+    "_Work",
+    "price cost room take xh acc_d sz_d p_idx p_pr p_dp p_bp ev_pos ev_w m_end m_acc m_sz price4",
+)
+
+@numba.njit(cache=True, inline="always")
+def _new_labels(size: int) -> Any:
+    """Empty label arrays of ``size`` entries (int32 units, float loads and energies, int64
+    parents, int16 sigmas: 11 bytes per label are what the reconstruction keeps)."""
+    return _Labels(
+        np.empty(size, dtype=np.int32),
+        np.empty(size),
+        np.empty(size),
+        np.empty(size, dtype=np.int64),
+        np.empty(size, dtype=np.int16),
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _grow_labels(b: Any, need: int) -> Any:
+    """The five arrays of ``b`` with room for ``need`` labels (the kept entries copied)."""
+    return _Labels(_grow(b.u, need), _grow(b.l, need), _grow(b.e, need), _grow(b.par, need),
+                   _grow(b.sig, need))
+
+
+@numba.njit(cache=True, inline="always")
+def _work_arrays(n: int) -> Any:
+    """The scratch of the bound's pricings (:data:`_Work`) for ``n`` areas."""
+    return _Work(
+        np.empty(n),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.int64),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+        np.empty((POSITION_MAX_AREAS, POSITION_MAX_AREAS)),
+        np.empty(1 << POSITION_MAX_AREAS),
+        np.empty(POSITION_MAX_AREAS * POSITION_MAX_AREAS + 2),
+        np.empty(n),
+        np.empty(n),
+        np.empty(2 * n),
+        np.empty(2 * n),
+        np.empty(2 * n),
+        np.empty(n),
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _remaining(
+    mask: int, target: int, md: Any, d0: np.ndarray, rs: Any, w: Any, ext_floor: np.ndarray
+) -> Any:
+    """The remaining areas ``R`` of a new ``mask`` and the parts of the bound that depend on
+    ``R`` only (:data:`_Rest`; the arrays of ``rs`` are reused, ``ext_floor`` grown if needed).
+
+    Why the parts are valid for every label of the mask: the radial segments (area ``i`` is
+    reached no earlier than ``d(0, i)`` along any path, so the stretch ``[d_(j-1), d_(j))``
+    carries at least the seeds still ahead), the shortest path through ``R`` (the Held-Karp
+    table's least entry over the last area), the unit cap ``T - |R|`` and the extras floor:
+    every suffix of ``mask`` carries at least ``q(mask)``, so prices at that load are below the
+    prices of any label here.
+    """
+    n = md.n
+    q = md.q
+    u = md.u
+    order_d0 = md.order_d0
+    r_u, r_q, r_qq, r_ec, r_area, end_d = rs.r_u, rs.r_q, rs.r_qq, rs.r_ec, rs.r_area, rs.end_d
+    seg_len, seg_q = rs.seg_len, rs.seg_q
+    rest = ((1 << n) - 1) & ~mask
+    # the remaining areas: their work at sigma = 1, seeds, and data of the two bounds
+    r = 0
+    u_rest = 0.0
+    q_rest = 0.0
+    for idx in range(n):
+        i = order_d0[idx]  # radial order: r_* align with the segments below
+        if (rest >> i) & 1:
+            u_rest += u[i]
+            q_rest += q[i]
+            r_u[r] = u[i]
+            r_q[r] = 1.5 * md.k * q[i]
+            r_qq[r] = q[i]
+            r_ec[r] = md.cap[i] - 1
+            r_area[r] = i
+            end_d[r] = d0[i]
+            r += 1
+    # radial load bound: area i is reached no earlier than d(0, i) along the path, so the
+    # stretch [d_(j-1), d_(j)) carries at least the seeds of the areas still ahead
+    nseg = 0
+    last = 0.0
+    q_ahead = q_rest
+    for idx in range(n):
+        i = order_d0[idx]
+        if (rest >> i) & 1:
+            seg_len[nseg] = d0[i] - last
+            seg_q[nseg] = q_ahead
+            q_ahead -= q[i]
+            last = d0[i]
+            nseg += 1
+    # shortest path from the base through the remaining areas (for the slope of ``tab``)
+    plen = 0.0
+    if r > 0:
+        plen = np.inf
+        slot = prefix_popcount(rest)
+        for t in range(r):
+            if md.hk[slot + t] < plen:
+                plen = md.hk[slot + t]
+    q_min = np.inf  # lightest remaining unit: what a seed capacity leaves room for
+    for t in range(r):
+        if r_qq[t] < q_min:
+            q_min = r_qq[t]
+    u_cap = target - r  # a suffix never needs more units than the target leaves it
+    u_min = np.inf  # cheapest work of one more unit at a remaining area
+    for t in range(r):
+        if r_u[t] < u_min:
+            u_min = r_u[t]
+    # a cheap floor of the extras part for the whole mask: every suffix of ``mask`` carries
+    # at least q(mask), so prices at that load are below the prices of any label here
+    q_mask = 0.0
+    for i in range(n):
+        if (mask >> i) & 1:
+            q_mask += q[i]
+    price, cost, room = w.price, w.cost, w.room
+    room_total = 0
+    acc = 0.0
+    for j in range(r):
+        acc += seg_len[j] * np.sqrt(md.mass + q_mask + seg_q[j])
+        price[j] = r_u[j] + r_q[j] * acc
+        room_total += r_ec[j]
+    if ext_floor.shape[0] < room_total + 1:
+        ext_floor = np.empty(2 * room_total + 1)
+    for need in range(room_total + 1):
+        ext_floor[need] = 0.0
+    # fill by increasing price: ext_floor[need] = cheapest ``need`` extras
+    extras_bound(0, price, r_ec, r, cost, room)  # sorts into cost/room
+    c = 1
+    for j in range(r):
+        for _t in range(room[j]):
+            ext_floor[c] = ext_floor[c - 1] + cost[j]
+            c += 1
+    return _Rest(r_u, r_q, r_qq, r_ec, r_area, end_d, seg_len, seg_q, ext_floor, rest, r, nseg,
+                 last, u_rest, q_rest, plen, q_min, u_min, u_cap, room_total)
+
+
+@numba.njit(cache=True, inline="always")
+def _entry_legs(rest: int, r: int, d_far: float, g: int, hk: np.ndarray, dist: np.ndarray,
+                n: int) -> tuple[float, float]:
+    """``(tail, last_leg)`` of the new first area ``g``: how much longer than the farthest
+    radial distance ``d_far`` the shortest path from the base through ``R`` (``rest``, ``r``
+    areas) to ``g`` is (flown at least at the label's load), and the cheapest leg into ``g``
+    from an area of ``R`` (the path through ``R`` enters ``g`` from one of them). Both are lower
+    bounds for every order of ``R``."""
+    if r > 0:
+        tail = hk[hk_index(rest | (1 << g), g)] - d_far
+        if tail < 0.0:
+            tail = 0.0
+    else:
+        tail = 0.0
+    last_leg = np.inf  # the path through R enters g from some area of R
+    for i in range(n):
+        if (rest >> i) & 1 and dist[i + 1, g + 1] < last_leg:
+            last_leg = dist[i + 1, g + 1]
+    return tail, last_leg
+
+
+@numba.njit(cache=True, inline="always")
+def _table_flight(tab: np.ndarray, tab_loads: np.ndarray, rest: int, plen: float, mass: float,
+                  l2: float, last_leg: float) -> float:
+    """The one-unit flight through ``R`` into ``g`` by the load-path table (divided by ``k``).
+
+    The row at the largest tabulated load ``<= l2``, raised linearly to ``l2`` by its tangent
+    slope over the shortest path ``plen`` through ``R`` (convexity of ``(M + x)^1.5``: a tangent
+    lies below), plus the cheapest leg into ``g`` at load ``l2``. Valid for any order of ``R``,
+    and it grows with ``l2`` (so with ``s``)."""
+    nb = tab_loads.shape[0]
+    l_top = tab_loads[nb - 1]
+    bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
+    while bi + 1 < nb and tab_loads[bi + 1] <= l2:
+        bi += 1
+    while bi > 0 and tab_loads[bi] > l2:
+        bi -= 1
+    lo_b = tab_loads[bi]
+    slope = 1.5 * np.sqrt(mass + lo_b)
+    path = tab[bi, rest] + slope * (l2 - lo_b) * plen
+    path += last_leg * _pow15(mass + l2)
+    return path
+
+
+@numba.njit(cache=True, inline="always")
+def _radial_flight(seg_len: np.ndarray, seg_q: np.ndarray, nseg: int, mass: float, l2: float,
+                   tail: float) -> float:
+    """The one-unit flight by the radial load profile (divided by ``k``): each segment carries
+    at least ``l2`` plus the seeds of the areas farther out, and the path's length beyond the
+    farthest radial distance (``tail``) at least ``l2``. Grows with ``l2``."""
+    rad = tail * _pow15(mass + l2)
+    for j in range(nseg):
+        rad += seg_len[j] * _pow15(mass + l2 + seg_q[j])
+    return rad
+
+
+@numba.njit(cache=True, inline="always")
+def _first_pricing(price: np.ndarray, seg_len: np.ndarray, seg_q: np.ndarray, r_u: np.ndarray,
+                   r_q: np.ndarray, r: int, mass: float, l2: float) -> None:
+    """``price[j]``: one more unit at the ``j``-th nearest remaining area. It is carried
+    through segments ``0..j``, each already carrying its load bound, so by convexity it costs
+    at least ``1.5 k sqrt(M + load) q`` per unit of distance, plus its work ``r_u``."""
+    acc = 0.0
+    for j in range(r):
+        acc += seg_len[j] * np.sqrt(mass + l2 + seg_q[j])
+        price[j] = r_u[j] + r_q[j] * acc
+
+
+@numba.njit(cache=True, inline="always")
+def _dominance(c: Any, ncand: int, o: Any, count: int, target: int,
+               sufmin: np.ndarray) -> tuple[Any, int]:
+    """Append the candidates that no other candidate dominates (units ``>=``, load ``<=``,
+    energy ``<=``) to ``o`` from ``count`` on; returns ``o`` (grown if needed) and the new
+    count. In load order a candidate is dominated iff a kept one has units ``>=`` and energy
+    ``<=``; ``sufmin[v]`` is the least energy of the kept labels with units ``>= v``. Safe: any
+    completion of the dominated label applied to the dominating one uses no more energy (energy
+    grows with the carried load) and restores no fewer units."""
+    cu, cl, ce, cpar, csig = c.u, c.l, c.e, c.par, c.sig
+    order = np.argsort(cl[:ncand])
+    umin = target
+    for ci in range(ncand):
+        if cu[ci] < umin:
+            umin = cu[ci]
+    for v in range(umin, target + 1):
+        sufmin[v] = np.inf
+    need_room = count + ncand
+    if need_room > o.u.shape[0]:
+        o = _grow_labels(o, need_room)
+    ou, ol, oe, opar, osig = o.u, o.l, o.e, o.par, o.sig
+    for oi in range(ncand):
+        ci = order[oi]
+        uu = cu[ci]
+        ee = ce[ci]
+        if sufmin[uu] <= ee:
+            continue
+        v = uu
+        while v >= umin and sufmin[v] > ee:
+            sufmin[v] = ee
+            v -= 1
+        ou[count] = uu
+        ol[count] = cl[ci]
+        oe[count] = ee
+        opar[count] = cpar[ci]
+        osig[count] = csig[ci]
+        count += 1
+    return o, count
+
+
+@numba.njit(cache=True, inline="always")
+def _load_dominance(o: Any, count0: int, count: int, keep2: np.ndarray, rs: Any, md: Any,
+                    target: int) -> tuple[int, np.ndarray]:
+    """Drop the survivors of the plain rule in ``o[count0:count]`` that a heavier survivor
+    load-dominates (:func:`load_dominates`; only when the seed capacity cannot bind). Scanned in
+    decreasing load, each against the (up to 64) nearest heavier survivors; a label the plain
+    rule removed is dominated by whatever removed its dominator, so a kept label always stands
+    for it. Returns the new count and the scratch ``keep2`` (grown if needed)."""
+    ou, ol, oe, opar, osig = o.u, o.l, o.e, o.par, o.sig
+    r, u_rest, u_min = rs.r, rs.u_rest, rs.u_min
+    mass, prune_limit = md.mass, md.prune_limit
+    if keep2.shape[0] < count - count0:
+        keep2 = np.empty(2 * (count - count0), dtype=np.int64)
+    nk = 0
+    for bi_ in range(count - 1, count0 - 1, -1):
+        ub = ou[bi_]
+        lb_ = ol[bi_]
+        eb = oe[bi_]
+        room_b = flight_room(eb, ub, target, r, u_rest, u_min, prune_limit)
+        dom = False
+        lo_t = nk - 64
+        if lo_t < 0:
+            lo_t = 0
+        for t in range(nk - 1, lo_t - 1, -1):
+            a = keep2[t]
+            if load_dominates(ou[a], ol[a], oe[a], ub, lb_, eb, mass, room_b):
+                dom = True
+                break
+        if not dom:
+            keep2[nk] = bi_
+            nk += 1
+    if nk < count - count0:
+        for t in range(nk):
+            src = keep2[nk - 1 - t]
+            dst = count0 + t
+            ou[dst] = ou[src]
+            ol[dst] = ol[src]
+            oe[dst] = oe[src]
+            opar[dst] = opar[src]
+            osig[dst] = osig[src]
+        count = count0 + nk
+    return count, keep2
+
+
 @numba.njit(cache=True, nogil=True)
-def expand(
-    masks: np.ndarray,
-    prev_pos: np.ndarray,
-    prev_off: np.ndarray,
-    p_u: np.ndarray,
-    p_l: np.ndarray,
-    p_e: np.ndarray,
-    q: np.ndarray,
-    u: np.ndarray,
-    cap: np.ndarray,
-    dist: np.ndarray,
-    order_d0: np.ndarray,
-    hk: np.ndarray,
-    tab: np.ndarray,
-    tab_loads: np.ndarray,
-    arrive: np.ndarray,
-    mass: float,
-    k: float,
-    limit: float,
-    prune_limit: float,
-    seed_cap: float,
-    target: int,
-    n: int,
-    load_dominance: bool,
-):  # type: ignore[no-untyped-def]
+def expand_stage(masks: np.ndarray, parents: Any, md: Any, target: int):  # type: ignore[no-untyped-def]
     """Labels of the next stage for the new ``masks`` (pull: each new bucket reads its parents).
 
-    For a new bucket ``(mask, g)`` every label of the buckets ``(mask - g, f)`` is extended by
-    ``g`` with ``sigma_g = s``, kept if its completion bound fits the battery, then the bucket is
-    filtered by dominance (units >=, load <=, energy <=).
+    ``parents`` is ``(prev_pos, prev_off, U, L, E)`` of the previous stage (``prev_pos[mask]``:
+    its position there, ``-1`` when absent; ``prev_off``: its bucket offsets), ``md`` the
+    :data:`Model`. The steps, per new mask: its remaining areas and the parts of the bound that
+    depend on them alone (:func:`_remaining`); per bucket ``(mask, g)``: the entry legs into
+    ``g`` (:func:`_entry_legs`), every label of the buckets ``(mask - g, f)`` extended by ``g``
+    with ``sigma_g = s`` and kept if its completion bound fits the battery (in the loop below:
+    the one-unit flight by :func:`_table_flight` and :func:`_radial_flight`, then the extras'
+    four pricings, :func:`_first_pricing` first), then dominance (:func:`_dominance`, then
+    :func:`_load_dominance` when it is on).
+
+    The per-label pricings stay in the loop, not in helpers: numba inlines a helper's array
+    arguments with a reference count each, and the second and fourth pricings (15-17 arrays,
+    reached for most labels) cost 4-17 % more CPU as helpers (measured on large-s900-n20-i2,
+    docs/labelling.md, "Code layout").
 
     Returns
     -------
@@ -590,144 +872,46 @@ def expand(
         bucket's first area) of the kept labels, and the number of labels created (passed the
         bound, before dominance).
     """
+    n = md.n
     stride = n + 1
-    full = (1 << n) - 1
+    k, mass, limit, prune_limit, seed_cap = md.k, md.mass, md.limit, md.prune_limit, md.seed_cap
+    q, u, cap, dist, hk, tab, tab_loads = md.q, md.u, md.cap, md.dist, md.hk, md.tab, md.tab_loads
+    arrive = md.arrive
+    prev_pos, prev_off, p_u, p_l, p_e = parents
     nm = masks.shape[0]
     off = np.zeros(nm * stride + 1, dtype=np.int64)
-    o_u = np.empty(1024, dtype=np.int32)
-    o_l = np.empty(1024)
-    o_e = np.empty(1024)
-    o_par = np.empty(1024, dtype=np.int64)
-    o_sig = np.empty(1024, dtype=np.int16)
-    c_u = np.empty(1024, dtype=np.int32)
-    c_l = np.empty(1024)
-    c_e = np.empty(1024)
-    c_par = np.empty(1024, dtype=np.int64)
-    c_sig = np.empty(1024, dtype=np.int16)
+    o = _new_labels(1024)
+    cu, cl, ce, cpar, csig = _new_labels(1024)
     sufmin = np.empty(target + 2)
-    seg_len = np.empty(n + 1)
-    seg_q = np.empty(n + 1)
-    r_u = np.empty(n)
-    r_q = np.empty(n)
-    r_qq = np.empty(n)
-    xh = np.empty(n)
-    take = np.empty(n, dtype=np.int64)
-    price = np.empty(n)
-    r_ec = np.empty(n, dtype=np.int64)
-    cost = np.empty(n)
-    room = np.empty(n, dtype=np.int64)
-    ext_floor = np.empty(1024)
-    acc_d = np.empty(n)
-    end_d = np.empty(n)
-    sz_d = np.empty(n)
-    r_area = np.empty(n, dtype=np.int64)
-    p_idx = np.empty(n, dtype=np.int64)
-    p_pr = np.empty((POSITION_MAX_AREAS, POSITION_MAX_AREAS))
-    p_dp = np.empty(1 << POSITION_MAX_AREAS)
-    p_bp = np.empty(POSITION_MAX_AREAS * POSITION_MAX_AREAS + 2)
-    ev_pos = np.empty(n)
-    ev_w = np.empty(n)
-    m_end = np.empty(2 * n)
-    m_acc = np.empty(2 * n)
-    m_sz = np.empty(2 * n)
-    price4 = np.empty(n)
+    rs = _Rest(np.empty(n), np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
+               np.empty(n, dtype=np.int64), np.empty(n), np.empty(n + 1), np.empty(n + 1),
+               np.empty(1024), 0, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0)
+    r_u, r_q, r_qq, r_ec, r_area, end_d = rs.r_u, rs.r_q, rs.r_qq, rs.r_ec, rs.r_area, rs.end_d
+    seg_len, seg_q = rs.seg_len, rs.seg_q
+    w = _work_arrays(n)
+    (price, cost, room, take, xh, acc_d, sz_d, p_idx, p_pr, p_dp, p_bp, ev_pos, ev_w, m_end,
+     m_acc, m_sz, price4) = w
     keep2 = np.empty(1024, dtype=np.int64)
     d0 = dist[0, 1:]
     count = 0
     created = 0
     for mi in range(nm):
         mask = masks[mi]
-        rest = full & ~mask
-        # the remaining areas: their work at sigma = 1, seeds, and data of the two bounds
-        r = 0
-        u_rest = 0.0
-        q_rest = 0.0
-        for idx in range(n):
-            i = order_d0[idx]  # radial order: r_* align with the segments below
-            if (rest >> i) & 1:
-                u_rest += u[i]
-                q_rest += q[i]
-                r_u[r] = u[i]
-                r_q[r] = 1.5 * k * q[i]
-                r_qq[r] = q[i]
-                r_ec[r] = cap[i] - 1
-                r_area[r] = i
-                end_d[r] = d0[i]
-                r += 1
-        # radial load bound: area i is reached no earlier than d(0, i) along the path, so the
-        # stretch [d_(j-1), d_(j)) carries at least the seeds of the areas still ahead
-        nseg = 0
-        last = 0.0
-        q_ahead = q_rest
-        for idx in range(n):
-            i = order_d0[idx]
-            if (rest >> i) & 1:
-                seg_len[nseg] = d0[i] - last
-                seg_q[nseg] = q_ahead
-                q_ahead -= q[i]
-                last = d0[i]
-                nseg += 1
-        # shortest path from the base through the remaining areas (for the slope of ``tab``)
-        plen = 0.0
-        if r > 0:
-            plen = np.inf
-            slot = prefix_popcount(rest)
-            for t in range(r):
-                if hk[slot + t] < plen:
-                    plen = hk[slot + t]
-        nb = tab_loads.shape[0]
-        l_top = tab_loads[nb - 1]
-        q_min = np.inf  # lightest remaining unit: what a seed capacity leaves room for
-        for t in range(r):
-            if r_qq[t] < q_min:
-                q_min = r_qq[t]
-        u_cap = target - r  # a suffix never needs more units than the target leaves it
-        u_min = np.inf  # cheapest work of one more unit at a remaining area
-        for t in range(r):
-            if r_u[t] < u_min:
-                u_min = r_u[t]
-        # a cheap floor of the extras part for the whole mask: every suffix of ``mask`` carries
-        # at least q(mask), so prices at that load are below the prices of any label here
-        q_mask = 0.0
-        for i in range(n):
-            if (mask >> i) & 1:
-                q_mask += q[i]
-        room_total = 0
-        acc = 0.0
-        for j in range(r):
-            acc += seg_len[j] * np.sqrt(mass + q_mask + seg_q[j])
-            price[j] = r_u[j] + r_q[j] * acc
-            room_total += r_ec[j]
-        if ext_floor.shape[0] < room_total + 1:
-            ext_floor = np.empty(2 * room_total + 1)
-        for need in range(room_total + 1):
-            ext_floor[need] = 0.0
-        # fill by increasing price: ext_floor[need] = cheapest ``need`` extras
-        extras_bound(0, price, r_ec, r, cost, room)  # sorts into cost/room
-        c = 1
-        for j in range(r):
-            for _t in range(room[j]):
-                ext_floor[c] = ext_floor[c - 1] + cost[j]
-                c += 1
+        rs = _remaining(mask, target, md, d0, rs, w, rs.ext_floor)
+        r, rest, nseg, plen, u_rest, q_rest = rs.r, rs.rest, rs.nseg, rs.plen, rs.u_rest, rs.q_rest
+        q_min, u_cap, room_total, d_far = rs.q_min, rs.u_cap, rs.room_total, rs.d_far
+        ext_floor = rs.ext_floor
         for g in range(stride):
-            b = mi * stride + g
-            off[b] = count
+            off[mi * stride + g] = count
             if g == n or not (mask >> g) & 1:
                 continue
-            prev = mask ^ (1 << g)
-            p = prev_pos[prev]
+            p = prev_pos[mask ^ (1 << g)]
             if p < 0:
                 continue
-            if r > 0:
-                tail = hk[hk_index(rest | (1 << g), g)] - last
-                if tail < 0.0:
-                    tail = 0.0
-            else:
-                tail = 0.0
-            last_leg = np.inf  # the path through R enters g from some area of R
-            for i in range(n):
-                if (rest >> i) & 1 and dist[i + 1, g + 1] < last_leg:
-                    last_leg = dist[i + 1, g + 1]
+            # the candidates of bucket (mask, g): every label of the buckets (mask - g, f) with g
+            # prepended at each sigma_g = s that the unit cap (s <= T - |R| - U), the seed
+            # capacity and the completion bound allow
+            tail, last_leg = _entry_legs(rest, r, d_far, g, hk, dist, n)
             qg = q[g]
             ug = u[g]
             ncand = 0
@@ -752,33 +936,25 @@ def expand(
                         if l2 + q_rest > seed_cap:
                             break
                         e2 = e_leg + ug * s
-                        if r == 0:
+                        if r == 0:  # the leg home must fit the battery, the units the target
                             if e2 + k * d0[g] * _pow15(mass + l2) > limit:
                                 break
                             if uu + s < target:
                                 continue
                         else:
-                            # the load-path table at the largest tabulated load <= l2, raised
-                            # linearly (convexity) to l2 over the shortest path through R
-                            bi = int((nb - 1) * np.sqrt(l2 / l_top)) if l2 < l_top else nb - 1
-                            while bi + 1 < nb and tab_loads[bi + 1] <= l2:
-                                bi += 1
-                            while bi > 0 and tab_loads[bi] > l2:
-                                bi -= 1
-                            lo_b = tab_loads[bi]
-                            slope = 1.5 * np.sqrt(mass + lo_b)
-                            path = tab[bi, rest] + slope * (l2 - lo_b) * plen
-                            path += last_leg * _pow15(mass + l2)
+                            # one unit per remaining area and the one-unit flight grow with s:
+                            # a cut there ends the loop over s
+                            path = _table_flight(tab, tab_loads, rest, plen, mass, l2, last_leg)
                             lb = e2 + u_rest + k * path
                             if lb > prune_limit:
-                                break  # grows with s: no larger s can fit either
-                            rad = tail * _pow15(mass + l2)
-                            for j in range(nseg):
-                                rad += seg_len[j] * _pow15(mass + l2 + seg_q[j])
+                                break
+                            rad = _radial_flight(seg_len, seg_q, nseg, mass, l2, tail)
                             if rad > path:
                                 lb = e2 + u_rest + k * rad
                                 if lb > prune_limit:
                                     break
+                            # the missing units: room, the mask's floor, the seed capacity
+                            # (each extra at least q_min) and the four pricings skip this s
                             need = target - uu - s - r
                             if need > room_total:
                                 continue
@@ -787,18 +963,14 @@ def expand(
                             if need > 0 and l2 + q_rest + need * q_min > seed_cap:
                                 continue  # the extras cannot all be lighter than q_min
                             if need > 0:
-                                # one more unit at the j-th nearest area is carried through
-                                # segments 0..j, each already carrying its load bound: by
-                                # convexity it costs >= 1.5 sqrt(M + load) q per unit distance
-                                acc = 0.0
-                                for j in range(r):
-                                    acc += seg_len[j] * np.sqrt(mass + l2 + seg_q[j])
-                                    price[j] = r_u[j] + r_q[j] * acc
+                                # the four pricings of the extras (docs/labelling.md), each a
+                                # valid lower bound, from the cheapest to compute
+                                _first_pricing(price, seg_len, seg_q, r_u, r_q, r, mass, l2)
                                 ext = extras_bound(need, price, r_ec, r, cost, room)
                                 if lb + ext > prune_limit:
                                     continue
-                                # second chance: tangents at the load the cheapest fill puts on
-                                # each segment (any tangent of a convex function lies below it)
+                                # second pricing: tangents at the load the cheapest fill puts
+                                # on each segment (a tangent of a convex function lies below it)
                                 extras_fill(need, price, r_ec, r, take)
                                 x_hat = 0.0
                                 for j in range(r - 1, -1, -1):
@@ -816,16 +988,10 @@ def expand(
                                     price[j] = r_u[j] + r_q[j] * acc
                                 lb2 = e2 + u_rest + k * base2
                                 if path > rad:
-                                    # the one-unit flight is at least ``path`` (table) on any
-                                    # order; the extras' increment sits on top of it
                                     lb2 += k * (path - rad)
                                 ext2 = extras_bound(need, price, r_ec, r, cost, room)
                                 if lb2 + ext2 > prune_limit:
                                     continue
-                                # third chance: the areas with extras are visited one after
-                                # the other, the j-th of them no earlier than the shortest path
-                                # through j areas ending there (beyond the farthest remaining
-                                # area the tangent point is M + l2)
                                 tail_sz = np.sqrt(mass + l2)
                                 ext3 = extras_position_bound(
                                     need, price, r_ec, r_u, r_q, r_area, end_d, arrive, end_d,
@@ -833,11 +999,10 @@ def expand(
                                 )
                                 if lb2 + ext3 > prune_limit:
                                     continue
-                                # fourth chance: tangents at the extras of the first fill carried
-                                # to ranked arrivals (its areas ranked in radial order) instead
-                                # of their radial distances; any tangent point is valid, and
-                                # the constant part f(z) - f'(z) X - f(y) <= 0 may be cut at
-                                # any length at least the farthest area's
+                                # fourth: tangents at the first fill's extras carried to
+                                # ranked arrivals (any tangent point is valid; the constant
+                                # part f(z) - f'(z) X - f(y) <= 0 may be cut at any length at
+                                # least the farthest area's)
                                 nf = 0
                                 for j in range(r):
                                     if take[j] > 0:
@@ -883,94 +1048,63 @@ def expand(
                                 )
                                 if lb4 + ext4 > prune_limit:
                                     continue
-                        if ncand >= c_u.shape[0]:
-                            c_u = _grow_i32(c_u, ncand + 1)
-                            c_l = _grow_f(c_l, ncand + 1)
-                            c_e = _grow_f(c_e, ncand + 1)
-                            c_par = _grow_i64(c_par, ncand + 1)
-                            c_sig = _grow_i16(c_sig, ncand + 1)
-                        c_u[ncand] = uu + s
-                        c_l[ncand] = l2
-                        c_e[ncand] = e2
-                        c_par[ncand] = li
-                        c_sig[ncand] = s
+                        if ncand >= cu.shape[0]:
+                            cu, cl, ce, cpar, csig = _grow_labels(
+                                _Labels(cu, cl, ce, cpar, csig), ncand + 1
+                            )
+                        cu[ncand] = uu + s
+                        cl[ncand] = l2
+                        ce[ncand] = e2
+                        cpar[ncand] = li
+                        csig[ncand] = s
                         ncand += 1
             created += ncand
             if ncand == 0:
                 continue
-            # dominance: in load order, a label is dominated iff a kept one (load <=) has units
-            # >= and energy <=; sufmin[v] = least energy of the kept labels with units >= v
-            order = np.argsort(c_l[:ncand])
-            umin = target
-            for ci in range(ncand):
-                if c_u[ci] < umin:
-                    umin = c_u[ci]
-            for v in range(umin, target + 1):
-                sufmin[v] = np.inf
-            need_room = count + ncand
-            if need_room > o_u.shape[0]:
-                o_u = _grow_i32(o_u, need_room)
-                o_l = _grow_f(o_l, need_room)
-                o_e = _grow_f(o_e, need_room)
-                o_par = _grow_i64(o_par, need_room)
-                o_sig = _grow_i16(o_sig, need_room)
             count0 = count
-            for oi in range(ncand):
-                ci = order[oi]
-                uu = c_u[ci]
-                ee = c_e[ci]
-                if sufmin[uu] <= ee:
-                    continue
-                v = uu
-                while v >= umin and sufmin[v] > ee:
-                    sufmin[v] = ee
-                    v -= 1
-                o_u[count] = uu
-                o_l[count] = c_l[ci]
-                o_e[count] = ee
-                o_par[count] = c_par[ci]
-                o_sig[count] = c_sig[ci]
-                count += 1
-            if load_dominance and count - count0 > 1:
-                # load dominance: the survivors in decreasing load, each against the (up to
-                # 64) nearest heavier survivors
-                if keep2.shape[0] < count - count0:
-                    keep2 = np.empty(2 * (count - count0), dtype=np.int64)
-                nk = 0
-                for bi_ in range(count - 1, count0 - 1, -1):
-                    ub = o_u[bi_]
-                    lb_ = o_l[bi_]
-                    eb = o_e[bi_]
-                    room_b = flight_room(eb, ub, target, r, u_rest, u_min, prune_limit)
-                    dom = False
-                    lo_t = nk - 64
-                    if lo_t < 0:
-                        lo_t = 0
-                    for t in range(nk - 1, lo_t - 1, -1):
-                        a = keep2[t]
-                        if load_dominates(o_u[a], o_l[a], o_e[a], ub, lb_, eb, mass, room_b):
-                            dom = True
-                            break
-                    if not dom:
-                        keep2[nk] = bi_
-                        nk += 1
-                if nk < count - count0:
-                    for t in range(nk):
-                        src = keep2[nk - 1 - t]
-                        dst = count0 + t
-                        o_u[dst] = o_u[src]
-                        o_l[dst] = o_l[src]
-                        o_e[dst] = o_e[src]
-                        o_par[dst] = o_par[src]
-                        o_sig[dst] = o_sig[src]
-                    count = count0 + nk
+            o, count = _dominance(_Labels(cu, cl, ce, cpar, csig), ncand, o, count, target, sufmin)
+            if md.load_dominance and count - count0 > 1:
+                count, keep2 = _load_dominance(o, count0, count, keep2, rs, md, target)
     off[nm * stride] = count
     return (
         off,
-        o_u[:count].copy(),
-        o_l[:count].copy(),
-        o_e[:count].copy(),
-        o_par[:count].copy(),
-        o_sig[:count].copy(),
+        o.u[:count].copy(),
+        o.l[:count].copy(),
+        o.e[:count].copy(),
+        o.par[:count].copy(),
+        o.sig[:count].copy(),
         created,
     )
+
+
+@numba.njit(cache=True, nogil=True)
+def expand(
+    masks: np.ndarray,
+    prev_pos: np.ndarray,
+    prev_off: np.ndarray,
+    p_u: np.ndarray,
+    p_l: np.ndarray,
+    p_e: np.ndarray,
+    q: np.ndarray,
+    u: np.ndarray,
+    cap: np.ndarray,
+    dist: np.ndarray,
+    order_d0: np.ndarray,
+    hk: np.ndarray,
+    tab: np.ndarray,
+    tab_loads: np.ndarray,
+    arrive: np.ndarray,
+    mass: float,
+    k: float,
+    limit: float,
+    prune_limit: float,
+    seed_cap: float,
+    target: int,
+    n: int,
+    load_dominance: bool,
+):  # type: ignore[no-untyped-def]
+    """:func:`expand_stage` with its parts spelt out (the signature of the kernel before its
+    parameters were grouped; :mod:`.labelling` calls :func:`expand_stage`)."""
+    md = Model(q, u, cap, dist, order_d0, hk, tab, tab_loads, arrive, mass, k, limit,
+               prune_limit, seed_cap, n, load_dominance)
+    return expand_stage(masks, (prev_pos, prev_off, p_u, p_l, p_e), md, target)

@@ -504,3 +504,28 @@ def test_load_dominance_proves_the_same_optimum_with_fewer_labels(
     assert on.stats["labels_kept"] <= off.stats["labels_kept"]
     if inst.n >= 15:
         assert on.stats["labels_kept"] < off.stats["labels_kept"]
+
+
+def test_expand_with_its_old_signature_gives_the_stage_of_expand_stage() -> None:
+    """``kern.expand`` (23 arguments, the kernel's signature before its parameters were grouped
+    into ``kern.Model``) is a wrapper of ``kern.expand_stage``: the same first stage, bucket
+    offsets, labels and count created, for a target the stage does not cut to nothing."""
+    from grassland.formulations.labelling import _data, _stage0
+
+    inst = read_instance(INSTANCES / "small-s900-n7-i1.json")
+    data = _data(inst)
+    n = data.n
+    prev = _stage0(n)
+    pos = np.full(1 << n, -1, dtype=np.int64)
+    pos[0] = 0
+    masks = np.array([1 << g for g in range(n)], dtype=np.int64)
+    target = n + 2
+    new = kern.expand_stage(masks, (pos, prev["off"], prev["U"], prev["L"], prev["E"]),
+                            data.model, target)  # fmt: skip
+    old = kern.expand(masks, pos, prev["off"], prev["U"], prev["L"], prev["E"], data.q, data.u,
+                      data.cap, data.dist, data.order_d0, data.hk, data.tab, data.tab_loads,
+                      data.arrive, data.mass, data.k, data.limit, data.prune_limit,
+                      data.seed_cap, target, data.n, data.load_dominance)  # fmt: skip
+    assert new[6] == old[6] > 0
+    for a, b in zip(new[:6], old[:6], strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
