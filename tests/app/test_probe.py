@@ -26,7 +26,6 @@ import textwrap
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +36,17 @@ from grassland.app.algorithms import AlgorithmSpec
 from grassland.app.cli import main
 from grassland.core.generator import generate
 from grassland.core.instance import instance_to_dict
+from tests.app.probe_cases import (
+    Case,
+    Ran,
+    assert_clean,
+    assert_wrote_nothing,
+    case_params,
+    expand,
+    run_check,
+    snapshot,
+    write_files,
+)
 
 BASE: dict[str, Any] = instance_to_dict(generate(500, 4, 1, "probe"))
 NAME = BASE["name"]  # probe-s500-n4-i1
@@ -84,19 +94,6 @@ def tok(*path_and_text: Any) -> str:
     """The base instance with the value at ``path`` written as the raw JSON ``text``."""
     *path, text = path_and_text
     return doc(put(*path, "@@TOKEN@@")).replace('"@@TOKEN@@"', text)
-
-
-@dataclass
-class Case:
-    category: str
-    name: str
-    argv: list[str]
-    rc: int
-    fragment: str  # regex searched in stderr + stdout
-    files: dict[str, str | bytes] = field(default_factory=dict)
-    setup: Callable[[Path], None] | None = None
-    check: Callable[[Path], None] | None = None
-    marks: tuple[Any, ...] = ()
 
 
 SOLVE = ["solve", "{tmp}/i.json", "-a", "greedy", "--out", "{tmp}/o.json"]
@@ -475,10 +472,10 @@ def _good_store(db: Path) -> None:
     con.close()
 
 
-def _unchanged(name: str) -> Callable[[Path], None]:
+def _unchanged(name: str) -> Callable[[Path, Ran], None]:
     """Check that the damaged store is byte for byte what the setup left."""
 
-    def check(tmp: Path) -> None:
+    def check(tmp: Path, ran: Ran) -> None:
         p = tmp / name
         if p.is_file():
             assert p.read_bytes() == (tmp / ".before").read_bytes(), "the store was modified"
@@ -573,22 +570,22 @@ def _readonly(name: str, content: str = "keep me") -> Callable[[Path], None]:
     return setup
 
 
-def _still(name: str, content: str = "keep me") -> Callable[[Path], None]:
-    def check(tmp: Path) -> None:
+def _still(name: str, content: str = "keep me") -> Callable[[Path, Ran], None]:
+    def check(tmp: Path, ran: Ran) -> None:
         assert (tmp / name).read_text() == content
 
     return check
 
 
-def _replaced(name: str) -> Callable[[Path], None]:
-    def check(tmp: Path) -> None:
+def _replaced(name: str) -> Callable[[Path, Ran], None]:
+    def check(tmp: Path, ran: Ran) -> None:
         assert json.loads((tmp / name).read_text())["format"] == "grassland-solution/1"
 
     return check
 
 
-def _mode(name: str, mode: int) -> Callable[[Path], None]:
-    def check(tmp: Path) -> None:
+def _mode(name: str, mode: int) -> Callable[[Path, Ran], None]:
+    def check(tmp: Path, ran: Ran) -> None:
         assert stat.S_IMODE((tmp / name).stat().st_mode) == mode, oct((tmp / name).stat().st_mode)
 
     return check
@@ -638,7 +635,7 @@ CASES += [
     Case("read-only target", "generate a set with one read-only file: nothing written",
          ["generate", "--set", "paper", "--out-dir", "{tmp}/p"], 2, "exists and is read-only",
          setup=lambda t: ((t / "p").mkdir(), _readonly("p/paper-s1000-n15-i5.json")(t)),
-         check=lambda t: sorted(x.name for x in (t / "p").iterdir())
+         check=lambda t, r: sorted(x.name for x in (t / "p").iterdir())
          == ["paper-s1000-n15-i5.json"]),
     Case("file mode", "a new solution follows the umask 022", SOLVE, 0, "restored",
          files={"i.json": GOOD}, check=_mode("o.json", 0o644)),
@@ -685,19 +682,19 @@ SPIN = textwrap.dedent(
 )
 
 
-def _with_status(name: str, status: str) -> Callable[[Path], None]:
-    def check(tmp: Path) -> None:
+def _with_status(name: str, status: str) -> Callable[[Path, Ran], None]:
+    def check(tmp: Path, ran: Ran) -> None:
         assert json.loads((tmp / name).read_text()).get("status") == status
 
     return check
 
 
-def _published(tmp: Path) -> None:
+def _published(tmp: Path, ran: Ran) -> None:
     data = json.loads((tmp / "o.json").read_text())
     assert data["restored"] == 4 and "last one it published" in data["stopped"], data
 
 
-def _feasible(tmp: Path) -> None:
+def _feasible(tmp: Path, ran: Ran) -> None:
     data = json.loads((tmp / "o.json").read_text())
     assert data["feasible"] is True and data["restored"] == sum(data["sigma"]) > 0
 
@@ -716,8 +713,8 @@ CASES += [
     Case("time limit", "a killed run returns the plan it published",
          solve_with("--time-limit", "0.5", "--param", "mode=publish", alg="spin-probe"), 0,
          "restored .* \\(feasible, status time_limit", files={"i.json": GOOD},
-         check=lambda t: (_feasible(t), _with_status("o.json", "time_limit")(t),
-                          _published(t))),
+         check=lambda t, r: (_feasible(t, r), _with_status("o.json", "time_limit")(t, r),
+                             _published(t, r))),
     Case("memory", "numpy asks for 745 GB", solve_with("--param", "mode=memory",
          "--memory-limit", "2G", alg="spin-probe"), 1, r"memory limit \(2.0 GB\) reached",
          files={"i.json": GOOD}, check=_with_status("o.json", "memory_limit")),
@@ -732,7 +729,7 @@ CASES += [
          check=_feasible),
     Case("good run", "degradation 0.29999999 is skipped with all its digits", SOLVE, 0,
          "restored", files={"i.json": doc(put("areas", 3, "degradation", 0.29999999))},
-         check=lambda t: json.loads((t / "o.json").read_text())["skipped"] == [
+         check=lambda t, r: json.loads((t / "o.json").read_text())["skipped"] == [
              {"id": 4, "reason": "degradation 0.29999999 outside [0.3, 0.8]"}]),
     Case("good run", "capacity 10**6 is accepted", SOLVE, 0, "restored",
          files={"i.json": doc(put("areas", 0, "capacity", 10**6))}, check=_feasible),
@@ -813,7 +810,7 @@ CASES += [
     # names are one safe pattern (ASCII letters, digits, '.', '_', '-'): a name is never a path
     Case("fresh: refused", "unicode name", SOLVE, 2, "not a valid instance name",
          files={"i.json": doc(put("name", UNICODE))},
-         check=lambda t: not (t / "o.json").exists()),
+         check=lambda t, r: not (t / "o.json").exists()),
     Case("fresh: good run", "CRLF line ends", SOLVE, 0, "restored",
          files={"i.json": json.dumps(BASE, indent=1).replace("\n", "\r\n")}, check=_feasible),
     Case("fresh: good run", "uav missing: the paper's UAV", SOLVE, 0, "restored",
@@ -824,18 +821,18 @@ CASES += [
     Case("fresh: good run", "compare: --db in a missing folder is created", compare_with(
          "--algorithms", "greedy", "--db", "{tmp}/new folder/runs.sqlite"), 0,
          "2 run\\(s\\) stored now", setup=_set,
-         check=lambda t: sqlite3.connect(t / "new folder" / "runs.sqlite").execute(
+         check=lambda t, r: sqlite3.connect(t / "new folder" / "runs.sqlite").execute(
              "SELECT COUNT(*) FROM runs").fetchone()[0] == 2),
     Case("fresh: good run", "one area", SOLVE, 0, "restored",
          files={"i.json": doc(put("areas", BASE["areas"][:1]))}, check=_feasible),
     Case("fresh: good run", "degradations 0.3 and 0.8 are restorable", SOLVE, 0, "restored",
          files={"i.json": doc(put("areas", 0, "degradation", 0.3),
                               put("areas", 1, "degradation", 0.8))},
-         check=lambda t: json.loads((t / "o.json").read_text())["skipped"] == []),
+         check=lambda t, r: json.loads((t / "o.json").read_text())["skipped"] == []),
     Case("fresh: good run", "paths with spaces and unicode",
          ["solve", "{tmp}/my files/grassland ünï/the instance.json", "-a", "greedy", "--out",
           "{tmp}/my files/grassland ünï/the solution.json"], 0, "restored", setup=_spaced,
-         check=lambda t: json.loads((t / "my files" / "grassland ünï" / "the solution.json")
+         check=lambda t, r: json.loads((t / "my files" / "grassland ünï" / "the solution.json")
                                     .read_text())["feasible"] is True),
     Case("fresh: good run", "seed 2**63 - 1", solve_with("--seed", str(2**63 - 1),
          "--generations", "2", alg="chapbil"), 0, "restored", files={"i.json": GOOD}),
@@ -950,10 +947,6 @@ CASES += [
     for name, setup, frag in FRESH_DB
 ]
 
-IDS = [f"{c.category}: {c.name}" for c in CASES]
-assert len(set(IDS)) == len(IDS), [i for i in IDS if IDS.count(i) > 1]
-
-
 @pytest.fixture()
 def spin_probe(
     tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
@@ -977,11 +970,7 @@ def spin_probe(
     signal.signal(signal.SIGINT, previous)
 
 
-def _expand(argv: list[str], tmp: Path) -> list[str]:
-    return [a.replace("{tmp}", str(tmp)) for a in argv]
-
-
-@pytest.mark.parametrize("case", [pytest.param(c, marks=c.marks) for c in CASES], ids=IDS)
+@pytest.mark.parametrize("case", case_params(CASES))
 def test_probe(
     case: Case,
     tmp_path: Path,
@@ -992,13 +981,7 @@ def test_probe(
     monkeypatch.chdir(tmp_path)
     old_umask = os.umask(0o022)
     try:
-        for name, content in case.files.items():
-            path = tmp_path / name
-            path.parent.mkdir(parents=True, exist_ok=True)
-            if isinstance(content, bytes):
-                path.write_bytes(content)
-            else:
-                path.write_text(content, encoding="utf-8")
+        write_files(tmp_path, case.files)
         if case.category.removeprefix("fresh: ").startswith((
             "bad param (compare)", "bad flag", "bad seed", "campaign", "damaged store",
             "output clash")) and not (
@@ -1010,20 +993,16 @@ def test_probe(
         db = tmp_path / "runs.sqlite"
         if db.is_file():
             (tmp_path / ".before").write_bytes(db.read_bytes())
-        before = {p for p in tmp_path.rglob("*")}
-        rc = main(_expand(case.argv, tmp_path))
+        before = snapshot(tmp_path)
+        rc = main(expand(case.argv, tmp_path))
     finally:
         os.umask(old_umask)
     out, err = capsys.readouterr()
-    assert rc == case.rc, f"exit {rc}, expected {case.rc}\nstdout: {out}\nstderr: {err}"
-    assert re.search(case.fragment, err + out), f"{case.fragment!r} not in\n{err}{out}"
-    assert "Traceback" not in err + out
+    ran = Ran(rc, out, err)
+    assert_clean(ran, case.rc, case.fragment, stdout=True)
     if rc == 2:
-        assert err.count("\n") == 1 and err.startswith("grassland: error: "), err
-        after = {p for p in tmp_path.rglob("*")}
-        assert after <= before, f"bad input wrote {sorted(map(str, after - before))}"
-    if case.check is not None:
-        case.check(tmp_path)
+        assert_wrote_nothing(before, snapshot(tmp_path))
+    run_check(case, tmp_path, ran)
 
 
 def test_probe_table_is_large_and_covers_every_category() -> None:
@@ -1039,7 +1018,7 @@ def test_probe_table_is_large_and_covers_every_category() -> None:
 
 
 def _campaign_argv(tmp: Path, *extra: str) -> list[str]:
-    return _expand(compare_with("--db", "{tmp}/runs.sqlite", *extra), tmp)
+    return expand(compare_with("--db", "{tmp}/runs.sqlite", *extra), tmp)
 
 
 def test_printed_counts_are_the_rows_stored(
@@ -1101,7 +1080,7 @@ def test_ctrl_c_stops_a_deaf_run_within_2_s_and_writes_nothing(
     timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
     start = time.perf_counter()
     timer.start()
-    rc = main(_expand(solve_with(alg="spin-probe"), tmp_path))
+    rc = main(expand(solve_with(alg="spin-probe"), tmp_path))
     elapsed = time.perf_counter() - start
     timer.join()
     assert rc == 130 and "interrupted" in capsys.readouterr().err
@@ -1140,7 +1119,7 @@ def test_the_time_limit_stops_a_deaf_run_within_the_slack(
 ) -> None:
     (tmp_path / "i.json").write_text(GOOD)
     start = time.perf_counter()
-    rc = main(_expand(solve_with("--time-limit", "1", alg="spin-probe"), tmp_path))
+    rc = main(expand(solve_with("--time-limit", "1", alg="spin-probe"), tmp_path))
     elapsed = time.perf_counter() - start
     assert rc == 1 and elapsed < 1.0 + runner.slack(1.0) + 0.5  # + the fork and the file
     data = json.loads((tmp_path / "o.json").read_text())
@@ -1161,7 +1140,7 @@ def test_a_store_in_a_folder_that_cannot_be_written_is_refused_in_one_line(
     monkeypatch.setattr(os, "access", lambda p, mode: (
         False if Path(p) in (ro, ro / "runs.sqlite") and mode & os.W_OK
         else real(p, mode)))  # fmt: skip
-    rc = main(_expand(compare_with("--db", "{tmp}/ro/runs.sqlite", "--algorithms", "greedy"),
+    rc = main(expand(compare_with("--db", "{tmp}/ro/runs.sqlite", "--algorithms", "greedy"),
                       tmp_path))  # fmt: skip
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1, err
@@ -1304,7 +1283,7 @@ def test_console_script_prints_no_traceback(name: str, argv: list[str], rc: int,
     (tmp_path / "s.json").write_text(_sol())
     _set(tmp_path)
     exe = Path(sys.executable).parent / "grassland"
-    cmd = [str(exe), *_expand(argv, tmp_path)]
+    cmd = [str(exe), *expand(argv, tmp_path)]
     if name == "output pipe closed early":
         proc = subprocess.run(" ".join(cmd) + " | head -c 1 > /dev/null; exit ${PIPESTATUS[0]}",
                               shell=True, executable="/bin/bash", capture_output=True, text=True,

@@ -17,12 +17,10 @@ planner imports pyproj and shapely; the N = 100 exact run) are marked slow.
 from __future__ import annotations
 
 import json
-import re
 import subprocess
 import sys
 import textwrap
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +28,8 @@ import pytest
 
 from grassland.core.families import generate_family
 from grassland.core.instance import instance_to_dict
+from tests.app import probe_cases as pc
+from tests.app.probe_cases import Case, Ran
 
 ROOT = Path(__file__).resolve().parents[2]
 EXE = Path(sys.executable).parent / "grassland"
@@ -121,19 +121,6 @@ def _sol(**changes: Any) -> str:
     return json.dumps({**base, **changes})
 
 
-@dataclass
-class Case:
-    category: str
-    name: str
-    argv: list[str]
-    rc: int
-    fragment: str  # regex searched in stderr (stdout too when ``stdout``)
-    files: dict[str, str] = field(default_factory=dict)
-    check: Callable[[Path, subprocess.CompletedProcess[str]], None] | None = None
-    slow: bool = False
-    stdout: bool = False
-
-
 def _solve(alg: str, *extra: str) -> list[str]:
     return ["solve", str(N5), "-a", alg, "--out", "{tmp}/out/o.json", *extra]
 
@@ -147,19 +134,19 @@ def _solution(tmp: Path) -> dict[str, Any]:
     return json.loads((tmp / "out" / "o.json").read_text())
 
 
-def _feasible(tmp: Path, proc: subprocess.CompletedProcess[str]) -> None:
+def _feasible(tmp: Path, ran: Ran) -> None:
     data = _solution(tmp)
     assert data["feasible"] and data["restored"] > 0, data
 
 
-def _stopped_own_plans_only(tmp: Path, proc: subprocess.CompletedProcess[str]) -> None:
+def _stopped_own_plans_only(tmp: Path, ran: Ran) -> None:
     data = _solution(tmp)
     assert data["status"] == "time_limit" and data["tour"] == [], data
     assert "never the suite's nearest-neighbour plan" in data["stopped"]
 
 
-def _same_as_shipped(family: str) -> Callable[[Path, subprocess.CompletedProcess[str]], None]:
-    def check(tmp: Path, proc: subprocess.CompletedProcess[str]) -> None:
+def _same_as_shipped(family: str) -> Callable[[Path, Ran], None]:
+    def check(tmp: Path, ran: Ran) -> None:
         written = sorted((tmp / "out").glob("*.json"))
         assert written and all(p.name.startswith(f"{family}-") for p in written)
         for p in written:
@@ -168,25 +155,25 @@ def _same_as_shipped(family: str) -> Callable[[Path, subprocess.CompletedProcess
     return check
 
 
-def _export_files(tmp: Path, proc: subprocess.CompletedProcess[str]) -> None:
+def _export_files(tmp: Path, ran: Ran) -> None:
     assert (tmp / "out" / "runs.csv").stat().st_size > 0
 
 
-def _small_stdout(tmp: Path, proc: subprocess.CompletedProcess[str]) -> None:
+def _small_stdout(tmp: Path, ran: Ran) -> None:
     # an exec: program's stdout goes to /dev/null (docs/plugins.md); only the result line is ours
-    assert len(proc.stdout) < 1000 and "restored 5" in proc.stdout, proc.stdout[:200]
-    _feasible(tmp, proc)
+    assert len(ran.out) < 1000 and "restored 5" in ran.out, ran.out[:200]
+    _feasible(tmp, ran)
 
 
-def _flooded(tmp: Path, proc: subprocess.CompletedProcess[str]) -> None:
+def _flooded(tmp: Path, ran: Ran) -> None:
     # a Python plugin's prints reach the terminal (it runs with your rights); the run is not
     # held up by them and its plan is written
-    assert proc.stdout.count("x" * 999) == 20000
-    _feasible(tmp, proc)
+    assert ran.out.count("x" * 999) == 20000
+    _feasible(tmp, ran)
 
 
-def _quiet_counts(tmp: Path, proc: subprocess.CompletedProcess[str]) -> None:
-    lines = proc.stderr.strip().splitlines()
+def _quiet_counts(tmp: Path, ran: Ran) -> None:
+    lines = ran.err.strip().splitlines()
     assert len(lines) == 2, lines  # the counts and the first failure: no banner, no bar
     assert lines[0].startswith("2 run(s) stored now (1 failed)")
 
@@ -198,7 +185,8 @@ for fam in ("centre", "cluster", "hard", "large", "paper", "seedcap", "small", "
     CASES.append(Case("families", f"generate --set {fam}",
                       ["generate", "--set", fam, "--out-dir", "{tmp}/out"], 0,
                       r"wrote \d+ instance file\(s\)", check=_same_as_shipped(fam),
-                      stdout=True, slow=fam in ("hard", "seedcap")))  # fmt: skip
+                      stdout=True,
+                      marks=(SLOW,) if fam in ("hard", "seedcap") else ()))  # fmt: skip
 CASES += [
     Case("families", "generate --set edge (a candidate, not shipped)",
          ["generate", "--set", "edge", "--out-dir", "{tmp}/out"], 2, "invalid choice: 'edge'"),
@@ -241,7 +229,7 @@ FIELD_QUICK = ("no UAVs", "wind without direction")
 for name, text, extra, frag in FIELD_CASES:
     CASES.append(Case("field", name, ["field", "plan", "{tmp}/areas.geojson", *extra,
                       "--out-dir", "{tmp}/out"], 2, frag, files={"areas.geojson": text},
-                      slow=name not in FIELD_QUICK))  # fmt: skip
+                      marks=() if name in FIELD_QUICK else (SLOW,)))  # fmt: skip
 
 # --- export -------------------------------------------------------------------------------------
 CASES += [
@@ -329,11 +317,7 @@ CASES += [
 # even to refuse), a campaign starts its worker; make test-slow runs them
 for c in CASES:
     if c.category == "score" or c.name == "garbage in a campaign, quiet":
-        c.slow = True
-
-IDS = [f"{c.category}: {c.name}" for c in CASES]
-assert len(set(IDS)) == len(IDS)
-
+        c.marks = (SLOW,)
 
 def _write_plugins(tmp: Path) -> None:
     for name, text in PLUGINS.items():
@@ -344,48 +328,27 @@ def _write_plugins(tmp: Path) -> None:
         p.chmod(0o755)
 
 
-def _snapshot(tmp: Path) -> set[Path]:
-    return set(tmp.rglob("*"))
+def _run(argv: list[str], tmp: Path, timeout: float = 300) -> Ran:
+    proc = subprocess.run([str(EXE), *pc.expand(argv, tmp)], cwd=tmp, capture_output=True,
+                          text=True, timeout=timeout, check=False)  # fmt: skip
+    return Ran(proc.returncode, proc.stdout, proc.stderr)
 
 
-def _run(argv: list[str], tmp: Path, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    args = [a.replace("{tmp}", str(tmp)) for a in argv]
-    return subprocess.run([str(EXE), *args], cwd=tmp, capture_output=True, text=True,
-                          timeout=timeout, check=False)  # fmt: skip
-
-
-def _assert_clean(proc: subprocess.CompletedProcess[str], rc: int, frag: str,
-                  stdout: bool) -> None:  # fmt: skip
-    text = proc.stderr + (proc.stdout if stdout else "")
-    assert proc.returncode == rc, f"exit {proc.returncode}, expected {rc}\n{proc.stderr[-2000:]}"
-    assert re.search(frag, text), f"{frag!r} not in\n{text[-2000:]}"
-    assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout[-5000:]
-    if rc == 2:
-        lines = proc.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith("grassland: error: "), proc.stderr
-
-
-@pytest.mark.parametrize(
-    "case", [pytest.param(c, marks=(SLOW,) if c.slow else ()) for c in CASES], ids=IDS
-)
+@pytest.mark.parametrize("case", pc.case_params(CASES))
 def test_probe_2026(case: Case, tmp_path: Path) -> None:
     _write_plugins(tmp_path)
-    for name, content in case.files.items():
-        path = tmp_path / name
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(content)
+    pc.write_files(tmp_path, case.files)
     if case.category in ("plugin", "exec", "quiet"):
         (tmp_path / "out").mkdir()
-    before = _snapshot(tmp_path)
-    proc = _run(case.argv, tmp_path)
-    _assert_clean(proc, case.rc, case.fragment, case.stdout)
-    after = _snapshot(tmp_path)
+    before = pc.snapshot(tmp_path)
+    ran = _run(case.argv, tmp_path)
+    pc.assert_clean(ran, case.rc, case.fragment, stdout=case.stdout, traceback_tail=5000)
+    after = pc.snapshot(tmp_path)
     if case.rc == 2:
-        assert after <= before, f"bad input wrote {sorted(map(str, after - before))}"
+        pc.assert_wrote_nothing(before, after)
     leftovers = [p for p in after - before if ".tmp" in p.name or p.name.startswith(".")]
     assert not leftovers, f"half-written files left: {leftovers}"
-    if case.check is not None:
-        case.check(tmp_path, proc)
+    pc.run_check(case, tmp_path, ran)
 
 
 def test_probe_2026_counts_its_cases() -> None:
@@ -403,9 +366,10 @@ def test_a_stopped_exact_run_at_n100_writes_a_plan_and_its_proven_bound(tmp_path
     inst = generate_family("uniform", 1000, 100, 2026)
     (tmp_path / "i.json").write_text(json.dumps(instance_to_dict(inst)))
     (tmp_path / "out").mkdir()
-    proc = _run(["solve", "{tmp}/i.json", "-a", "exact", "--time-limit", "5", "--out",
+    ran = _run(["solve", "{tmp}/i.json", "-a", "exact", "--time-limit", "5", "--out",
                  "{tmp}/out/o.json"], tmp_path)  # fmt: skip
-    _assert_clean(proc, 0, r"exact restored \d+ \(feasible, status time_limit\)", True)
+    pc.assert_clean(ran, 0, r"exact restored \d+ \(feasible, status time_limit\)", stdout=True,
+                 traceback_tail=5000)
     data = _solution(tmp_path)
     assert data["feasible"] and data["status"] == "time_limit", data.get("stopped")
     assert data["upper_bound"] is not None and data["upper_bound"] >= data["restored"] > 0
