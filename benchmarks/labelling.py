@@ -25,9 +25,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from benchmarks import _cli
+from benchmarks.scale import read_csv_of
+from grassland.app.records import RunRecord
+from grassland.app.store import params_key
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
-from grassland.core.generator import SCENARIOS, generate_set
+from grassland.core.generator import SCENARIOS, generate, generate_set
 from grassland.core.instance import Instance, read_instance
 from grassland.core.io import atomic_write_text
 
@@ -36,6 +40,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def incumbent_for(inst: Instance) -> tuple[tuple[np.ndarray, np.ndarray] | None, str, float]:
     """The incumbent for the proof: (plan or None, its source, seconds)."""
+    # imported on use, as every solver below: numba kernels (and Pyomo for the MILP) load only
+    # for the command that runs them, not for --help or a bad argument
     from grassland.heuristics.coop_dp import solve as coop_dp
 
     start = time.perf_counter()
@@ -88,9 +94,8 @@ def _write(df: pd.DataFrame, path: Path) -> None:
 def references(set_name: str, exact_dir: Path, time_limit: float, threads: int) -> pd.DataFrame:
     """Prove every instance of a shipped set; write ``<set>.csv``, ``.md`` and ``.solu`` in the
     reference schema (:mod:`grassland.app.exact_set`)."""
+    # imported on use: the app's registry, runner and campaign behind it
     from grassland.app.exact_set import rescore, write_reference_file
-    from grassland.app.records import RunRecord
-    from grassland.app.store import params_key
 
     exact_dir.mkdir(parents=True, exist_ok=True)  # before the first proof, not after it
     rows, records = [], []
@@ -187,8 +192,6 @@ def reference_crosscheck(exact_dir: Path, out_path: Path) -> pd.DataFrame:
     """Labelling against the committed MILP references ``exact_dir/n*.csv`` (``make exact``)."""
     from grassland.formulations.labelling import solve_labelling
 
-    from benchmarks.scale import read_csv_of
-
     rows = []
     paths = sorted(exact_dir.glob("n*.csv"))
     if not paths:
@@ -225,8 +228,6 @@ def unseen_crosscheck(
     """Fresh instances (seeds outside the shipped sets): labelling optimum inside MILP bounds."""
     from grassland.formulations.labelling import solve_labelling
     from grassland.formulations.solve import solve_milp
-
-    from grassland.core.generator import generate
 
     rows = []
     for side in sides:
@@ -265,7 +266,6 @@ def rerun_comparison(
     One row per instance: the committed optimum and labels, the re-run's status, optimum,
     labels, CPU and threads, and whether the two optima agree (both proven and equal).
     """
-    from benchmarks.scale import read_csv_of
 
     def load(path: Path) -> pd.DataFrame:
         columns = ("instance", "exact_status", "upper_bound", "restored", "stats", "params")
@@ -305,8 +305,6 @@ def rerun_comparison(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from benchmarks import _cli
-
     p = _cli.Parser(prog="python -m benchmarks.labelling")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_cli.Parser)
     r = sub.add_parser("references")
@@ -375,6 +373,4 @@ def _dispatch(args: argparse.Namespace) -> None:
 
 
 if __name__ == "__main__":
-    from benchmarks import _cli
-
     _cli.entry("python -m benchmarks.labelling", main)
