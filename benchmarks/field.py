@@ -85,7 +85,7 @@ def run_one(family: str, k: int, algorithm: str, plain: bool = False) -> dict[st
             "family": family, "site": k, "areas": sites.size,
             "circles": sum(sites.capacity(i) for i in sites.restorable),
             "lower_bound": res_plain.bound.trips, "bound_energy": res_plain.bound.by_energy,
-            "bound_seed": res_plain.bound.by_seed,
+            "bound_seed": res_plain.bound.by_seed, "bound_cover": res_plain.bound.by_cover,
             "first_construction": res_plain.construction_trips, "trips": len(res_plain.trips),
             "gap": len(res_plain.trips) - res_plain.bound.trips, "energy_MJ": None,
             "runtime_s": round(seconds, 3),
@@ -120,6 +120,7 @@ def run_one(family: str, k: int, algorithm: str, plain: bool = False) -> dict[st
         "lower_bound": res.bound.trips,
         "bound_energy": res.bound.by_energy,
         "bound_seed": res.bound.by_seed,
+        "bound_cover": res.bound.by_cover,  # 0: not computed (the packing met the others)
         "first_construction": res.construction_trips,
         "trips": len(res.trips),
         "gap": len(res.trips) - res.bound.trips,
