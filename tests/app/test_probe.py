@@ -682,9 +682,13 @@ SPIN = textwrap.dedent(
 )
 
 
-def _with_status(name: str, status: str) -> Callable[[Path, Ran], None]:
+def _with_stop(name: str, stop: str) -> Callable[[Path, Ran], None]:
+    """The solution file says how the run ended in ``stop``; ``status`` is the exact solver's
+    alone, so a stopped heuristic's file has none."""
+
     def check(tmp: Path, ran: Ran) -> None:
-        assert json.loads((tmp / name).read_text()).get("status") == status
+        data = json.loads((tmp / name).read_text())
+        assert data.get("stop") == stop and "status" not in data, data
 
     return check
 
@@ -708,18 +712,18 @@ CASES += [
     ]
 ] + [
     Case("time limit", "a kernel deaf to signals is stopped at the hard limit",
-         solve_with("--time-limit", "0.5", alg="spin-probe"), 1, "status time_limit",
-         files={"i.json": GOOD}, check=_with_status("o.json", "time_limit")),
+         solve_with("--time-limit", "0.5", alg="spin-probe"), 1, "stop time_limit",
+         files={"i.json": GOOD}, check=_with_stop("o.json", "time_limit")),
     Case("time limit", "a killed run returns the plan it published",
          solve_with("--time-limit", "0.5", "--param", "mode=publish", alg="spin-probe"), 0,
-         "restored .* \\(feasible, status time_limit", files={"i.json": GOOD},
-         check=lambda t, r: (_feasible(t, r), _with_status("o.json", "time_limit")(t, r),
+         "restored .* \\(feasible, stop time_limit", files={"i.json": GOOD},
+         check=lambda t, r: (_feasible(t, r), _with_stop("o.json", "time_limit")(t, r),
                              _published(t, r))),
     Case("memory", "numpy asks for 745 GB", solve_with("--param", "mode=memory",
          "--memory-limit", "2G", alg="spin-probe"), 1, r"memory limit \(2.0 GB\) reached",
-         files={"i.json": GOOD}, check=_with_status("o.json", "memory_limit")),
+         files={"i.json": GOOD}, check=_with_stop("o.json", "memory_limit")),
     Case("memory", "a bytearray of 100 GB", solve_with("--param", "mode=bytes", "--memory-limit",
-         "1G", alg="spin-probe"), 1, "status memory_limit", files={"i.json": GOOD}),
+         "1G", alg="spin-probe"), 1, "stop memory_limit", files={"i.json": GOOD}),
     Case("run failure", "the run's process dies", solve_with("--param", "mode=crash",
          alg="spin-probe"), 3, "run failed: the run exited with status 9", files={"i.json": GOOD}),
     Case("run failure", "the algorithm raises", solve_with("--param", "mode=raise",
@@ -1123,7 +1127,7 @@ def test_the_time_limit_stops_a_deaf_run_within_the_slack(
     elapsed = time.perf_counter() - start
     assert rc == 1 and elapsed < 1.0 + runner.slack(1.0) + 0.5  # + the fork and the file
     data = json.loads((tmp_path / "o.json").read_text())
-    assert data["status"] == "time_limit" and "killed" in data["stopped"]
+    assert data["stop"] == "time_limit" and "killed" in data["stopped"]
 
 
 def test_a_store_in_a_folder_that_cannot_be_written_is_refused_in_one_line(

@@ -141,7 +141,7 @@ def _feasible(tmp: Path, ran: Ran) -> None:
 
 def _stopped_own_plans_only(tmp: Path, ran: Ran) -> None:
     data = _solution(tmp)
-    assert data["status"] == "time_limit" and data["tour"] == [], data
+    assert data["stop"] == "time_limit" and data["tour"] == [], data
     assert "never the suite's nearest-neighbour plan" in data["stopped"]
 
 
@@ -270,7 +270,7 @@ CASES += [
     Case("plugin", "calls os._exit(0)", _solve("{tmp}/osexit.py"), 3,
          "exited with status 0 before it answered"),
     Case("plugin", "sleeps past its limit", _solve("{tmp}/sleeps.py", "--time-limit", "1"), 1,
-         r"restored 0 \(INFEASIBLE, status time_limit\)", check=_stopped_own_plans_only,
+         r"restored 0 \(INFEASIBLE, stop time_limit\)", check=_stopped_own_plans_only,
          stdout=True),
     Case("plugin", "returns a string tour", _solve("{tmp}/garbage.py"), 2,
          "returned: tour: expected a list"),
