@@ -58,7 +58,7 @@ from grassland.app.versions import software_versions
 from grassland.core.errors import InputError
 from grassland.core.evaluator import evaluate
 from grassland.core.generator import SETS
-from grassland.core.instance import Instance, check_name, dumps_instance, read_instance
+from grassland.core.instance import Instance, check_name, read_instance
 from grassland.core.io import read_text
 
 
@@ -132,7 +132,7 @@ def proof_tasks(
     seed 0 and the parameters ``threads`` and ``method`` (the reference rows' ``params``)."""
     spec = algorithms.get("exact")
     params = {"threads": threads, "method": method}
-    return [Task(inst.name, dumps_instance(inst), spec, 0, 0, 0, dict(params), time_limit,
+    return [Task(inst.name, inst, spec, 0, 0, 0, dict(params), time_limit,
                  memory_limit, isolate=isolate) for inst in instances]  # fmt: skip
 
 
