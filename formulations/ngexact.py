@@ -44,7 +44,7 @@ from .ngroute import _chunks, _maps, _run, neighbourhoods, plan_load_top
 #: Bytes per stored label: mask, area, units, load, energy, and the history (parent, area, s).
 LABEL_BYTES = 8 + 1 + 4 + 8 + 8 + 8 + 1 + 1
 #: Labels per expansion chunk: the deadline is checked between chunks.
-CHUNK = 200_000
+CHUNK = 50_000
 #: Largest ``n`` of the 64-bit keys ``mask * n + f``.
 MAX_N = 56
 #: Print the width of every stage (diagnostics).
@@ -198,7 +198,11 @@ class _Search:
 
 
 def _expand(search: _Search, labels: tuple[np.ndarray, ...], lo: int, hi: int, target: int,
-            top: float, slack: float) -> tuple[np.ndarray, ...]:
+            top: float, slack: float, deadline: float) -> tuple[np.ndarray, ...] | None:
+    """The children of the labels ``lo .. hi``; ``None`` when the deadline has passed (then the
+    stage is incomplete and proves nothing)."""
+    if time.perf_counter() > deadline:
+        return None
     t = search.tables
     masks, fs, us, ls, es = labels
     return kern.expand(masks, fs, us, ls, es, lo, hi, search.n, target, top, search.limit,
@@ -236,16 +240,17 @@ def search_target(inst: Instance, search: _Search, target: int, *, threads: int 
         bounds = list(range(0, len(masks), CHUNK)) + [len(masks)]
         jobs = [(lo, hi) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True) if hi > lo]
         labels = (masks, fs, us, ls, es)
-        parts: list[tuple[np.ndarray, ...]] = []
         if pool is None:
+            got: list[tuple[np.ndarray, ...] | None] = []
             for lo, hi in jobs:
-                parts.append(_expand(search, labels, lo, hi, target, top, slack))
-                if parts[-1][7][0] >= 0 or time.perf_counter() > deadline:
+                got.append(_expand(search, labels, lo, hi, target, top, slack, deadline))
+                if got[-1] is None or got[-1][7][0] >= 0:
                     break
         else:
-            futs = [pool.submit(_expand, search, labels, lo, hi, target, top, slack)
+            futs = [pool.submit(_expand, search, labels, lo, hi, target, top, slack, deadline)
                     for lo, hi in jobs]
-            parts = [f.result() for f in futs]
+            got = [f.result() for f in futs]
+        parts = [p for p in got if p is not None]
         for part in parts:
             if part[7][0] >= 0:  # a complete plan within the battery
                 i, g, s = (int(v) for v in part[7])
@@ -256,7 +261,7 @@ def search_target(inst: Instance, search: _Search, target: int, *, threads: int 
                     i = int(par_a[i])
                 return done("plan", plan=(np.array(tour, dtype=np.int64),
                                           np.array(sigma, dtype=np.int64)))
-        if time.perf_counter() > deadline:
+        if len(parts) < len(jobs):  # a chunk was skipped at the deadline: nothing proved
             return done("time_limit")
         cm = np.concatenate([p[0] for p in parts])
         cf = np.concatenate([p[1] for p in parts])
@@ -296,7 +301,10 @@ def prove(inst: Instance, *, start: int, stop: int,
     t0 = time.perf_counter()
     if inst.n > MAX_N:
         raise ValueError(f"ngexact: at most {MAX_N} areas, got {inst.n}")
-    proof = Proof(status="time_limit", upper_bound=None, plan=None, units=None)
+    proof = Proof(status="time_limit" if start > stop else "bound", upper_bound=None,
+                  plan=None, units=None)
+    if start <= stop:  # the caller's bound meets the incumbent: nothing to search
+        return proof
     width = min(width, inst.n)
     need = table_bytes(inst.n, width, bins, len(prices))
     if need > max_bytes // 2:

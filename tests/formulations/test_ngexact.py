@@ -136,6 +136,8 @@ def test_proves_the_proven_optima_up_to_n25() -> None:
         ng = ng_upper_bound(inst, bins=200, final_bins=None, iterations=6, dssr_rounds=4,
                             price_rounds=6, target=opt, threads=2)
         assert ng.bound is not None and ng.bound >= opt and ng.memory is not None
+        if ng.bound == opt:
+            continue  # nothing left to prove
         proof = ngexact.prove(inst, start=ng.bound, stop=opt, prices=[(ng.lam, ng.prices)],
                               memory=ng.memory, threads=2)
         assert proof.upper_bound == opt, (name, proof.targets)
@@ -167,3 +169,12 @@ def test_exact_ngroute_proves_with_the_search() -> None:
     assert off.exact is not None and off.exact.upper_bound >= opt
     with pytest.raises(InputError, match="ng_prove"):
         exact.check_params({"ng_prove": "yes"})
+
+
+def test_deadline_stops_with_nothing_proved() -> None:
+    inst = _inst("small-s500-n10-i1")
+    lam, pi, memory = _prices(inst)
+    proof = ngexact.prove(inst, start=40, stop=30, prices=[(lam, pi)], memory=memory,
+                          threads=2, deadline=0.0)
+    assert proof.status == "time_limit" and proof.upper_bound is None
+    assert all(t["result"] == "time_limit" for t in proof.targets)
