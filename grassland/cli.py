@@ -20,10 +20,13 @@ def _field() -> ModuleType:
     return field_cli
 
 
+#: The help line of the field's command (its parser is :mod:`grassland.field.cli`).
+FIELD_HELP = "plan restoration flights from a GeoJSON map (field plan)"
+
 #: Every subcommand beside solve, verify and generate.
 COMMANDS: dict[str, app_cli.Command] = {
     **app_cli.APP_COMMANDS,
-    "field": app_cli.Command(app_cli.FIELD_HELP, _field),
+    "field": app_cli.Command(FIELD_HELP, _field),
 }
 
 

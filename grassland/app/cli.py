@@ -188,22 +188,9 @@ APP_COMMANDS: dict[str, Command] = {
 }
 
 
-#: The help line of the field's command (its parser is :mod:`grassland.field.cli`).
-FIELD_HELP = "plan restoration flights from a GeoJSON map (field plan)"
-
-
-def _field_by_name() -> ModuleType:
-    # Transitional: ``grassland.app.cli.main`` is still the installed console script's entry
-    # and the field tests' until both name grassland.cli:main, which imports the field's
-    # parser directly. The app layer may not import the field layer, so here it is by name.
-    import importlib
-
-    return importlib.import_module("grassland.field.cli")
-
-
-#: What ``main`` offers when it is given no ``commands``: the application's and, until the
-#: entry point is ``grassland.cli:main``, the field's.
-COMMANDS: dict[str, Command] = {**APP_COMMANDS, "field": Command(FIELD_HELP, _field_by_name)}
+#: What ``main`` offers when it is given no ``commands``: the application's own. The
+#: ``grassland`` command (:mod:`grassland.cli`, one layer up) adds the field's.
+COMMANDS: dict[str, Command] = APP_COMMANDS
 
 
 def solve_params(args: argparse.Namespace) -> dict[str, Any]:
