@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .ngroute_kernels import new_memory  # (P & N(g)) | {g}, one kernel for both searches
+
 
 @njit(cache=True, nogil=True)
 def shifts(q: np.ndarray, cap: np.ndarray, cmax: int, delta: float) -> np.ndarray:
@@ -119,22 +121,6 @@ def walk_slopes(legc: np.ndarray, legc0: np.ndarray, stages: int) -> np.ndarray:
                     best = A[j - 1, h] + legc[h, g]
             A[j, g] = best
     return 1.5 * A
-
-
-@njit(cache=True, nogil=True)
-def new_memory(p: int, h: int, g: int, mapbit: np.ndarray) -> int:
-    """``(P & N(g)) | {g}`` in ``g``'s local bits, ``P`` in ``h``'s."""
-    out = 1
-    j = 0
-    m = p
-    while m:
-        if m & 1:
-            t = mapbit[h, g, j]
-            if t >= 0:
-                out |= 1 << t
-        m >>= 1
-        j += 1
-    return out
 
 
 @njit(cache=True, nogil=True)
