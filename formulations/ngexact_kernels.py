@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .labelling_kernels import _grow  # one array growth for every dtype, as the labelling's
 from .ngroute_kernels import new_memory  # (P & N(g)) | {g}, one kernel for both searches
 
 
@@ -270,13 +271,13 @@ def expand(
                     continue
                 if cnt == size:
                     size *= 2
-                    om = _grow_i64(om, size)
-                    of = _grow_i8(of, size)
-                    ou = _grow_i32(ou, size)
-                    ol = _grow_f64(ol, size)
-                    oe = _grow_f64(oe, size)
-                    op = _grow_i64(op, size)
-                    os_ = _grow_i8(os_, size)
+                    om = _grow(om, size)
+                    of = _grow(of, size)
+                    ou = _grow(ou, size)
+                    ol = _grow(ol, size)
+                    oe = _grow(oe, size)
+                    op = _grow(op, size)
+                    os_ = _grow(os_, size)
                 om[cnt] = nmask
                 of[cnt] = g
                 ou[cnt] = u
@@ -286,34 +287,6 @@ def expand(
                 os_[cnt] = s
                 cnt += 1
     return om[:cnt], of[:cnt], ou[:cnt], ol[:cnt], oe[:cnt], op[:cnt], os_[:cnt], found
-
-
-@njit(cache=True, nogil=True)
-def _grow_i64(a: np.ndarray, size: int) -> np.ndarray:
-    b = np.empty(size, dtype=np.int64)
-    b[: a.shape[0]] = a
-    return b
-
-
-@njit(cache=True, nogil=True)
-def _grow_i32(a: np.ndarray, size: int) -> np.ndarray:
-    b = np.empty(size, dtype=np.int32)
-    b[: a.shape[0]] = a
-    return b
-
-
-@njit(cache=True, nogil=True)
-def _grow_i8(a: np.ndarray, size: int) -> np.ndarray:
-    b = np.empty(size, dtype=np.int8)
-    b[: a.shape[0]] = a
-    return b
-
-
-@njit(cache=True, nogil=True)
-def _grow_f64(a: np.ndarray, size: int) -> np.ndarray:
-    b = np.empty(size, dtype=np.float64)
-    b[: a.shape[0]] = a
-    return b
 
 
 @njit(cache=True, nogil=True)

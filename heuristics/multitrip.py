@@ -312,6 +312,25 @@ def _anchor_work(inst: Instance, d0: np.ndarray, work: np.ndarray) -> np.ndarray
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _knapsack_value(
+    order: np.ndarray, weight: np.ndarray, room: float, s: np.ndarray, t: float, cap: np.ndarray,
+    pi: np.ndarray,
+) -> float:  # fmt: skip
+    """The fractional knapsack of :func:`_price`: the areas ``v`` with ``s[v] <= t`` in
+    ``order`` (best ``pi / weight`` first), up to ``cap[v]`` circles of ``weight[v]`` each into
+    ``room``; returns the ``pi``-weight packed."""
+    val = 0.0
+    for j in range(order.size):
+        v = order[j]
+        if s[v] > t or room <= 0.0:
+            continue
+        x = min(cap[v], room / weight[v])
+        val += x * pi[v]
+        room -= x * weight[v]
+    return val
+
+
 @numba.njit(cache=True)
 def _price(
     d0: np.ndarray, dist: np.ndarray, u: np.ndarray, q: np.ndarray, pi: np.ndarray,
@@ -341,27 +360,8 @@ def _price(
                 break
             if k + 1 < n and levels[k + 1] == t:
                 continue
-            room = battery - per_metre * t
-            val_u = 0.0
-            for j in range(n):
-                v = by_u[j]
-                if s[v] > t or room <= 0.0:
-                    continue
-                x = min(cap[v], room / u[v])
-                val_u += x * pi[v]
-                room -= x * u[v]
-            val_q = 0.0
-            if hopper < np.inf:
-                room = hopper
-                for j in range(n):
-                    v = by_q[j]
-                    if s[v] > t or room <= 0.0:
-                        continue
-                    x = min(cap[v], room / q[v])
-                    val_q += x * pi[v]
-                    room -= x * q[v]
-            else:
-                val_q = np.inf
+            val_u = _knapsack_value(by_u, u, battery - per_metre * t, s, t, cap, pi)
+            val_q = _knapsack_value(by_q, q, hopper, s, t, cap, pi) if hopper < np.inf else np.inf
             val = min(val_u, val_q)
             if val > top:
                 top, top_s, top_q = val, t, val_q < val_u
